@@ -1,0 +1,75 @@
+"""Open any python-can bus from CLI arguments, python-can config files or environment.
+
+Precedence, as python-can itself resolves it: explicit arguments, then ``CAN_INTERFACE`` /
+``CAN_CHANNEL`` / ``CAN_BITRATE`` and ``~/.canrc`` / ``can.ini`` (via ``can.util.load_config``),
+then the embedded default: python-can's ``virtual`` bus on channel ``hil``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import can
+
+from hil_ecu.errors import BusConfigError
+
+DEFAULT_INTERFACE = "virtual"
+DEFAULT_CHANNEL = "hil"
+
+
+def resolve_bus_config(
+    interface: str | None = None, channel: str | int | None = None, bitrate: int | None = None
+) -> dict[str, Any]:
+    """Return the kwargs ``can.Bus`` will be opened with, after python-can's config lookup."""
+    given: dict[str, Any] = {}
+    if interface:
+        given["interface"] = interface
+    if channel not in (None, ""):
+        given["channel"] = channel
+    if bitrate:
+        given["bitrate"] = bitrate
+    try:
+        config = dict(can.util.load_config(config=given))
+    except (can.CanInterfaceNotImplementedError, ValueError) as exc:
+        raise BusConfigError(f"invalid bus configuration: {exc}") from exc
+    if not config.get("interface"):
+        config["interface"] = DEFAULT_INTERFACE
+    if config.get("channel") in (None, ""):
+        config["channel"] = DEFAULT_CHANNEL if config["interface"] == DEFAULT_INTERFACE else None
+    if config["interface"] not in can.VALID_INTERFACES:
+        valid = ", ".join(sorted(can.VALID_INTERFACES))
+        raise BusConfigError(f"unknown CAN interface {config['interface']!r} (python-can knows: {valid})")
+    return config
+
+
+def open_bus(
+    interface: str | None = None,
+    channel: str | int | None = None,
+    bitrate: int | None = None,
+    **kwargs: Any,
+) -> can.BusABC:
+    """Open a python-can bus; any failure becomes a one-line ``BusConfigError``."""
+    config = resolve_bus_config(interface, channel, bitrate)
+    config.update(kwargs)
+    if config["interface"] == "virtual":
+        # Every party on a virtual channel sees every other party's frames, never its own.
+        config.setdefault("receive_own_messages", False)
+    try:
+        return can.Bus(**config)
+    except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
+        raise BusConfigError(
+            f"cannot open CAN bus interface={config['interface']!r} channel={config.get('channel')!r}: {exc}"
+        ) from exc
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``--interface/--channel/--bitrate`` options every bus-taking command shares."""
+    group = parser.add_argument_group("CAN bus (python-can; config files and CAN_INTERFACE/CAN_CHANNEL honoured)")
+    group.add_argument("--interface", default=None, help="python-can interface (default: virtual)")
+    group.add_argument("--channel", default=None, help="channel (default: hil on the virtual bus)")
+    group.add_argument("--bitrate", type=int, default=None, help="bitrate in bit/s for real adapters")
+
+
+def bus_from_args(args: argparse.Namespace, **kwargs: Any) -> can.BusABC:
+    return open_bus(args.interface, args.channel, args.bitrate, **kwargs)

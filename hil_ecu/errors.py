@@ -1,0 +1,25 @@
+"""Exceptions the CLI turns into one-line messages (never a traceback)."""
+
+
+class HilEcuError(Exception):
+    """Base class: a user-facing problem with input, configuration or environment."""
+
+
+class ConfigError(HilEcuError):
+    """A vehicle/component TOML, CLI argument or fault spec is invalid."""
+
+
+class CycleError(HilEcuError):
+    """A drive cycle name is unknown or a trace file is malformed."""
+
+
+class DbcError(HilEcuError):
+    """The DBC cannot be loaded or lacks a message/signal the rig needs."""
+
+
+class LogFormatError(HilEcuError):
+    """A log file is of an unknown format, truncated or corrupt."""
+
+
+class BusConfigError(HilEcuError):
+    """A python-can bus cannot be opened with the given interface/channel."""
