@@ -1,0 +1,51 @@
+"""Power follower: the ICE tracks the (smoothed) traction demand with an SOC correction.
+
+The other classic baseline: P_ICE = P_demand + k·(SOC_target − SOC), switched off below a minimum
+useful power while the SOC is healthy, never below ``p_min_kw`` while running.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from hil_ecu.ems.base import EmsInputs, EmsOutputs
+from hil_ecu.plant.genset import IceMode
+
+
+@dataclass(frozen=True)
+class FollowerParams:
+    soc_target: float = 0.55
+    k_soc_kw: float = 100.0  # kW per unit SOC error
+    p_min_kw: float = 8.0
+    p_on_kw: float = 10.0  # demand that starts the ICE
+    tau_s: float = 10.0  # demand smoothing time constant
+    soc_force_on: float = 0.35
+
+
+@dataclass
+class FollowerState:
+    p_filt_kw: float = 0.0
+    running: bool = False
+
+
+@dataclass
+class FollowerStrategy:
+    params: FollowerParams = field(default_factory=FollowerParams)
+    state: FollowerState = field(default_factory=FollowerState)
+    name: str = "follower"
+
+    def reset(self) -> None:
+        self.state = FollowerState()
+
+    def step(self, inputs: EmsInputs, dt_s: float) -> EmsOutputs:
+        s, p = self.state, self.params
+        demand = inputs.p_req_kw - inputs.p_recov_kw
+        s.p_filt_kw += (demand - s.p_filt_kw) * min(dt_s / p.tau_s, 1.0)
+        want = s.p_filt_kw + p.k_soc_kw * (p.soc_target - inputs.soc)
+        if not s.running and (want > p.p_on_kw or inputs.soc < p.soc_force_on):
+            s.running = True
+        elif s.running and want < 0.5 * p.p_min_kw and inputs.soc > p.soc_force_on:
+            s.running = False
+        if not s.running:
+            return EmsOutputs(IceMode.OFF, 0.0, "follower-off")
+        return EmsOutputs(IceMode.ON, min(max(want, p.p_min_kw), inputs.p_ice_max_kw), "follower-on")

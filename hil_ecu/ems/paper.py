@@ -1,0 +1,110 @@
+"""The paper's rule-based ICE management, eqs. (22)–(25) and Fig. 19.
+
+et = minutes since ignition on.
+* eq. (22): et < 2 -> ICE idles with no load; 2 <= et < 4 -> 20 kW whatever the demand.
+* eq. (23): after 4 min the ICE is off while et mod 4 < 2 and on otherwise (the second line's
+  "MOD3" contradicts the prose "2 minutes every 4": the modulus is a parameter, default 4);
+  while off, a demand above 50 kW restarts it at 50 kW.
+* eq. (24): when on, P_ICE = P_avg(t) = (P_gen(t-1) + P_gen(t)) / 2, sampled every ``sample_s``.
+* eq. (25): P_gen = (P_req − P_recov)·(1 + 0.02·V_avg_spd), V_avg_spd the trip's mean speed in km/h.
+* SOC window (Section IV): above ``soc_max`` the ICE stays off in the cyclic phase until the SOC
+  is ``soc_hysteresis`` below it again (warm-up and regeneration may exceed it); below ``soc_min``
+  it runs in the off phase too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from hil_ecu.ems.base import EmsInputs, EmsOutputs
+from hil_ecu.plant.genset import IceMode
+
+
+@dataclass(frozen=True)
+class PaperParams:
+    idle_min: float = 2.0  # eq. (22) first line
+    warmup_min: float = 4.0  # eq. (22) second line ends
+    warmup_power_kw: float = 20.0
+    period_min: float = 4.0  # eq. (23) modulus
+    off_min: float = 2.0  # off while et mod period < off_min
+    override_kw: float = 50.0  # eq. (23) third line
+    speed_gain_per_kmh: float = 0.02  # eq. (25)
+    sample_s: float = 1.0  # eq. (24) sampling period (t-1, t)
+    soc_window: bool = True
+    soc_hysteresis: float = 0.02  # once off for a full battery, stay off until SOC drops this far
+
+
+@dataclass
+class PaperState:
+    et_s: float = 0.0
+    distance_km: float = 0.0
+    p_gen_prev_kw: float = 0.0
+    p_gen_now_kw: float = 0.0
+    since_sample_s: float = 0.0
+    acc_energy_kj: float = 0.0
+    acc_time_s: float = 0.0
+    samples: int = 0
+    soc_full: bool = False
+
+
+@dataclass
+class PaperStrategy:
+    params: PaperParams = field(default_factory=PaperParams)
+    state: PaperState = field(default_factory=PaperState)
+    name: str = "paper"
+
+    def reset(self) -> None:
+        self.state = PaperState()
+
+    def mean_speed_kmh(self) -> float:
+        s = self.state
+        return s.distance_km / (s.et_s / 3600.0) if s.et_s > 0 else 0.0
+
+    def _sample(self, inputs: EmsInputs, dt_s: float) -> None:
+        """Eq. (25) on the mean demand of each sampling period; keeps the last two for eq. (24)."""
+        s, p = self.state, self.params
+        s.acc_energy_kj += (inputs.p_req_kw - inputs.p_recov_kw) * dt_s
+        s.acc_time_s += dt_s
+        s.since_sample_s += dt_s
+        if s.since_sample_s + 1e-9 >= p.sample_s:
+            p_net = s.acc_energy_kj / s.acc_time_s
+            s.p_gen_prev_kw = s.p_gen_now_kw if s.samples else p_net * (1 + p.speed_gain_per_kmh * self.mean_speed_kmh())
+            s.p_gen_now_kw = p_net * (1.0 + p.speed_gain_per_kmh * self.mean_speed_kmh())  # eq. (25)
+            s.samples += 1
+            s.since_sample_s = 0.0
+            s.acc_energy_kj = 0.0
+            s.acc_time_s = 0.0
+
+    def p_avg_kw(self) -> float:
+        """Eq. (24)."""
+        return 0.5 * (self.state.p_gen_prev_kw + self.state.p_gen_now_kw)
+
+    def step(self, inputs: EmsInputs, dt_s: float) -> EmsOutputs:
+        s, p = self.state, self.params
+        s.et_s += dt_s
+        s.distance_km += inputs.speed_kmh * dt_s / 3600.0
+        self._sample(inputs, dt_s)
+        et_min = s.et_s / 60.0
+        p_max = inputs.p_ice_max_kw
+        if et_min < p.idle_min:
+            return EmsOutputs(IceMode.IDLE, 0.0, "eq22-idle")
+        if et_min < p.warmup_min:
+            return EmsOutputs(IceMode.ON, min(p.warmup_power_kw, p_max), "eq22-20kW")
+        off_phase = (et_min % p.period_min) < p.off_min
+        p_avg = min(max(self.p_avg_kw(), 0.0), p_max)
+        if off_phase:
+            if inputs.p_req_kw > p.override_kw:
+                return EmsOutputs(IceMode.ON, min(p.override_kw, p_max), "eq23-override")
+            if p.soc_window and inputs.soc < inputs.soc_min:
+                return EmsOutputs(IceMode.ON, p_avg, "soc-low")
+            return EmsOutputs(IceMode.OFF, 0.0, "eq23-off")
+        if p.soc_window:
+            if inputs.soc > inputs.soc_max:
+                s.soc_full = True
+            elif inputs.soc < inputs.soc_max - p.soc_hysteresis:
+                s.soc_full = False
+        if p.soc_window and s.soc_full:
+            if inputs.p_req_kw > p.override_kw:
+                return EmsOutputs(IceMode.ON, min(p.override_kw, p_max), "eq23-override")
+            return EmsOutputs(IceMode.OFF, 0.0, "soc-high")
+        return EmsOutputs(IceMode.ON, p_avg, "eq24-pavg")

@@ -1,0 +1,77 @@
+"""High-voltage battery (Table 6): Rint model with a linear OCV, C-rate limits and a 30 s peak budget."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from hil_ecu.plant.params import BatteryParams
+
+
+@dataclass
+class BatteryState:
+    soc: float = 0.8
+    current_a: float = 0.0  # > 0 discharging
+    voltage_v: float = 370.0
+    peak_used_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class BatteryPower:
+    soc: float
+    voltage_v: float
+    current_a: float
+    p_terminal_kw: float  # > 0 delivered to the DC bus
+    p_chem_kw: float  # OCV·I: what the cells' stored energy changes by
+    loss_kw: float
+
+
+class Battery:
+    def __init__(self, params: BatteryParams, state: BatteryState | None = None) -> None:
+        self.p = params
+        self.state = state or BatteryState(soc=params.soc_initial, voltage_v=self.ocv_v(params.soc_initial))
+
+    def ocv_v(self, soc: float) -> float:
+        return self.p.nominal_voltage_v * (1.0 + self.p.ocv_slope * (soc - 0.5))
+
+    def current_limit_a(self) -> float:
+        c = self.p.peak_c_rate if self.state.peak_used_s < self.p.peak_duration_s else self.p.nominal_c_rate
+        return c * self.p.capacity_ah
+
+    def discharge_limit_kw(self) -> float:
+        """Terminal power the BMS allows out now (0 below 5 % SOC)."""
+        if self.state.soc <= 0.05:
+            return 0.0
+        return self._power_at_current(self.current_limit_a())
+
+    def charge_limit_kw(self) -> float:
+        """Terminal power the BMS accepts now (0 at the hard SOC ceiling)."""
+        if self.state.soc >= self.p.soc_hard_max:
+            return 0.0
+        i = self.p.nominal_c_rate * self.p.capacity_ah
+        return (self.ocv_v(self.state.soc) + i * self.p.internal_resistance_ohm) * i / 1000.0
+
+    def _power_at_current(self, i_a: float) -> float:
+        return (self.ocv_v(self.state.soc) - i_a * self.p.internal_resistance_ohm) * i_a / 1000.0
+
+    def step(self, p_terminal_kw: float, dt_s: float) -> BatteryPower:
+        """Deliver ``p_terminal_kw`` (negative = charge) for ``dt_s``; current from P = (OCV − I·R)·I."""
+        s = self.state
+        voc = self.ocv_v(s.soc)
+        r = self.p.internal_resistance_ohm
+        p_w = p_terminal_kw * 1000.0
+        disc = voc * voc - 4.0 * r * p_w
+        if disc < 0:  # beyond the maximum-power point: deliver what the cells can
+            disc = 0.0
+            p_w = voc * voc / (4.0 * r)
+        i = (voc - math.sqrt(disc)) / (2.0 * r)
+        loss_w = i * i * r
+        p_chem_w = voc * i
+        s.soc -= i * dt_s / (self.p.capacity_ah * 3600.0)
+        s.current_a = i
+        s.voltage_v = voc - i * r
+        if abs(i) > self.p.nominal_c_rate * self.p.capacity_ah:
+            s.peak_used_s = min(s.peak_used_s + dt_s, 2 * self.p.peak_duration_s)
+        else:
+            s.peak_used_s = max(s.peak_used_s - 0.5 * dt_s, 0.0)
+        return BatteryPower(s.soc, s.voltage_v, i, p_w / 1000.0, p_chem_w / 1000.0, loss_w / 1000.0)
