@@ -63,6 +63,21 @@ class Cycle:
     def grade_at(self, t_s: float) -> float:
         return float(np.interp(t_s, self.time_s, self.grade_deg))
 
+    def n_steps(self, dt_s: float) -> int:
+        """Whole steps of ``dt_s`` that fit in the trace."""
+        return int(math.floor(self.duration_s / dt_s + 1e-9))
+
+    def sampled(self, dt_s: float) -> tuple[list[float], list[float]]:
+        """Target speed (m/s) at each step boundary 0..n and grade (rad) at each step start, as lists.
+
+        Interpolating once, vectorised, keeps the per-step loop free of numpy scalar calls.
+        """
+        n = self.n_steps(dt_s)
+        t = self.time_s[0] + np.arange(n + 1) * dt_s
+        speed = np.interp(t, self.time_s, self.speed_kmh) / 3.6
+        grade = np.radians(np.interp(t, self.time_s, self.grade_deg))
+        return speed.tolist(), grade.tolist()
+
 
 def _pick(header: list[str], names: tuple[str, ...]) -> int | None:
     lowered = [h.strip().lower() for h in header]

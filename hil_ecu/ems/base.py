@@ -6,14 +6,12 @@ CAN bus; the caller supplies the time step. Powers in kW, speed in km/h, SOC as 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from hil_ecu.plant.genset import IceMode
 
 
-@dataclass(frozen=True)
-class EmsInputs:
+class EmsInputs(NamedTuple):
     p_req_kw: float  # DC power the TEM is drawing for traction (>= 0)
     p_recov_kw: float  # DC power the TEM is recovering by regeneration (>= 0)
     speed_kmh: float
@@ -23,8 +21,7 @@ class EmsInputs:
     soc_max: float = 0.80
 
 
-@dataclass(frozen=True)
-class EmsOutputs:
+class EmsOutputs(NamedTuple):
     ice_mode: IceMode
     p_ice_set_kw: float  # mechanical set point for the genset's ICE
     rule: str  # which rule (equation) decided this step

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from hil_ecu.plant.params import BatteryParams
 
@@ -16,8 +17,7 @@ class BatteryState:
     peak_used_s: float = 0.0
 
 
-@dataclass(frozen=True)
-class BatteryPower:
+class BatteryPower(NamedTuple):
     soc: float
     voltage_v: float
     current_a: float

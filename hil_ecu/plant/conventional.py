@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from hil_ecu.plant.fuel import fuel_rate_lph
 from hil_ecu.plant.params import ConventionalParams, FuelParams
@@ -25,8 +26,7 @@ class EngineState:
     run_time_s: float = 0.0
 
 
-@dataclass(frozen=True)
-class EnginePower:
+class EnginePower(NamedTuple):
     gear: int
     speed_rpm: float
     torque_nm: float

@@ -4,6 +4,7 @@ plus PI on the speed error. Output is pedal positions, as a real driver's would 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from hil_ecu.plant.params import DriverParams, VehicleParams
 
@@ -14,8 +15,7 @@ class DriverState:
     miss_s: float = 0.0  # time spent outside the trace tolerance
 
 
-@dataclass(frozen=True)
-class DriverOutput:
+class DriverOutput(NamedTuple):
     f_request_n: float  # total longitudinal force wanted at the wheels (negative = braking)
     accel_pedal: float  # 0..1, fraction of the powertrain's available drive force
     brake_pedal: float  # 0..1, fraction of the maximum brake force

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -31,8 +33,7 @@ class GensetState:
     derate: float = 1.0  # fraction of rated power available (fault injection)
 
 
-@dataclass(frozen=True)
-class GensetPower:
+class GensetPower(NamedTuple):
     mode: IceMode
     p_ice_kw: float  # mechanical, crankshaft
     p_dc_kw: float  # electrical, into the DC bus
@@ -51,6 +52,9 @@ class Genset:
         curve = np.asarray(ice.torque_curve, dtype=float)
         self._curve_rpm = curve[:, 0]
         self._curve_nm = curve[:, 1]
+        # economy line as a table: power available with 15 % reserve at each 50 rpm step (monotonic)
+        self._op_rpm = [float(r) for r in np.arange(1200.0, ice.max_power_rpm + 1.0, 50.0)]
+        self._op_kw = [0.85 * self.full_load_power_kw(r) for r in self._op_rpm]
 
     def full_load_torque_nm(self, rpm: float) -> float:
         return float(np.interp(rpm, self._curve_rpm, self._curve_nm))
@@ -66,10 +70,8 @@ class Genset:
         """Lowest speed with 15 % torque reserve that delivers ``p_kw`` (the ICE's economy line)."""
         if p_kw <= 0:
             return self.ice.idle_rpm
-        for rpm in np.arange(1200.0, self.ice.max_power_rpm + 1.0, 50.0):
-            if 0.85 * self.full_load_power_kw(rpm) >= p_kw:
-                return float(rpm)
-        return self.ice.max_power_rpm
+        i = bisect.bisect_left(self._op_kw, p_kw)
+        return self._op_rpm[i] if i < len(self._op_rpm) else self.ice.max_power_rpm
 
     def step(self, mode: IceMode, p_set_kw: float, dt_s: float) -> GensetPower:
         s = self.state

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from hil_ecu.plant.params import TemParams
 
@@ -23,8 +24,7 @@ class MotorState:
     speed_rpm: float = 0.0
 
 
-@dataclass(frozen=True)
-class MotorPower:
+class MotorPower(NamedTuple):
     """Energy flows of one step; mechanical power at the motor shaft, DC at the inverter input."""
 
     torque_nm: float

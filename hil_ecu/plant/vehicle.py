@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from hil_ecu.errors import ConfigError
 from hil_ecu.plant.params import VehicleParams
@@ -109,8 +110,7 @@ def table5(p: VehicleParams, convention: str = "paper") -> list[dict[str, object
     return rows
 
 
-@dataclass(frozen=True)
-class AxleLoads:
+class AxleLoads(NamedTuple):
     """Vertical loads on the front and rear axle (N), eqs. (9)–(10) summed over each axle's wheels."""
 
     front_n: float
@@ -134,8 +134,7 @@ class BodyState:
     distance_m: float = 0.0
 
 
-@dataclass(frozen=True)
-class BodyStep:
+class BodyStep(NamedTuple):
     """What one integration step did; powers use the step's mean speed so work sums close exactly."""
 
     speed_mps: float

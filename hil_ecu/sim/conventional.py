@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 from hil_ecu.cycles import Cycle
 from hil_ecu.plant.conventional import ConventionalPowertrain
 from hil_ecu.plant.driver import Driver
@@ -28,14 +26,15 @@ def simulate_conventional(
     ledger = EnergyLedger()
     history = History(CONVENTIONAL_COLUMNS)
     fuel_l = 0.0
-    t0, t_end = float(cycle.time_s[0]), float(cycle.time_s[-1])
-    n_steps = int(math.floor((t_end - t0) / dt_s + 1e-9))
+    t0 = float(cycle.time_s[0])
+    n_steps = cycle.n_steps(dt_s)
+    targets, grades = cycle.sampled(dt_s)
     for k in range(n_steps):
         t = t0 + k * dt_s
         v = body.state.speed_mps
-        grade = math.radians(cycle.grade_at(t))
-        target_now = cycle.speed_at(t) / 3.6
-        target_next = cycle.speed_at(t + dt_s) / 3.6
+        grade = grades[k]
+        target_now = targets[k]
+        target_next = targets[k + 1]
         engine.select_gear(v)
         f_res = body.resistance_n(v, grade) if target_next > 0 or v > 0 else 0.0
         out = driver.step(target_now, target_next, v, f_res, engine.max_drive_force_n(v), dt_s)

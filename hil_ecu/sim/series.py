@@ -27,6 +27,13 @@ SERIES_COLUMNS = (
 )
 
 
+_LEDGER_FIELDS = (
+    "fuel", "ice_mech", "loss_ice", "eg_dc", "loss_eg", "batt_chem_out", "batt_terminal_out", "loss_batt", "tem_dc",
+    "traction_dc", "regen_dc", "tem_mech", "loss_tem", "loss_gearbox", "wheel", "road", "brake_friction",
+    "kinetic_delta", "aux",
+)
+
+
 @dataclass
 class SeriesPlant:
     """The series-hybrid plant's components, each with its own state."""
@@ -57,7 +64,6 @@ def simulate_series(
 ) -> tuple[RunResult, History, EnergyLedger]:
     plant = SeriesPlant.build(config)
     body, driver, tem, genset, batt = plant.body, plant.driver, plant.tem, plant.genset, plant.battery
-    ledger = EnergyLedger()
     history = History(SERIES_COLUMNS)
     vp, bp = config.vehicle, config.battery
     m = vp.mass_kg
@@ -65,23 +71,27 @@ def simulate_series(
     fuel_l = 0.0
     ice_on_s = 0.0
     p_eg_dc_prev = 0.0
-    t0, t_end = float(cycle.time_s[0]), float(cycle.time_s[-1])
-    n_steps = int(math.floor((t_end - t0) / dt_s + 1e-9))
+    t0 = float(cycle.time_s[0])
+    kj_per_l = config.fuel.density_kwh_per_l * 3600.0
+    aux_kw = vp.aux_power_kw
+    acc = [0.0] * len(_LEDGER_FIELDS)
+    n_steps = cycle.n_steps(dt_s)
+    targets, grades = cycle.sampled(dt_s)
     for k in range(n_steps):
         t = t0 + k * dt_s
         v = body.state.speed_mps
-        grade = math.radians(cycle.grade_at(t))
-        target_now = cycle.speed_at(t) / 3.6
-        target_next = cycle.speed_at(t + dt_s) / 3.6
+        grade = grades[k]
+        target_now = targets[k]
+        target_next = targets[k + 1]
         tem.select_gear(v * 3.6)
         f_res = body.resistance_n(v, grade) if target_next > 0 or v > 0 else 0.0
         out = driver.step(target_now, target_next, v, f_res, tem.max_drive_force_n(v), dt_s)
         # hybrid controller's pedal map: accelerator -> TEM torque; brake -> regeneration first
-        p_charge_lim = batt.charge_limit_kw() + vp.aux_power_kw
+        p_charge_lim = batt.charge_limit_kw() + aux_kw
         f_brake_req = out.brake_pedal * driver.brake_max_n
         f_regen = min(f_brake_req, tem.regen_force_limit_n(v, p_charge_lim))
         t_req = tem.torque_request_nm(out.accel_pedal, f_regen, v)
-        p_dc_lim = batt.discharge_limit_kw() + p_eg_dc_prev - vp.aux_power_kw
+        p_dc_lim = batt.discharge_limit_kw() + p_eg_dc_prev - aux_kw
         f_drive = tem.apply(t_req, v, p_dc_lim, p_charge_lim)
         f_friction = max(f_brake_req + min(f_drive, 0.0), 0.0)
         step = body.step(f_drive, f_friction, grade, dt_s)
@@ -93,31 +103,34 @@ def simulate_series(
         )
         cmd = strategy.step(ems_in, dt_s)
         gp = genset.step(cmd.ice_mode, cmd.p_ice_set_kw, dt_s)
-        bpw = batt.step(mp.p_dc_kw + vp.aux_power_kw - gp.p_dc_kw, dt_s)
+        bpw = batt.step(mp.p_dc_kw + aux_kw - gp.p_dc_kw, dt_s)
         p_eg_dc_prev = gp.p_dc_kw
-        # ledger (kJ)
+        # energy flows of the step (kJ), summed into the ledger after the loop
         fuel_step_l = gp.fuel_lph * dt_s / 3600.0
         fuel_l += fuel_step_l
-        e_fuel = fuel_step_l * config.fuel.density_kwh_per_l * 3600.0
-        ledger.fuel += e_fuel
-        ledger.ice_mech += gp.p_ice_kw * dt_s
-        ledger.loss_ice += e_fuel - gp.p_ice_kw * dt_s
-        ledger.eg_dc += gp.p_dc_kw * dt_s
-        ledger.loss_eg += gp.loss_eg_kw * dt_s
-        ledger.batt_chem_out += bpw.p_chem_kw * dt_s
-        ledger.batt_terminal_out += bpw.p_terminal_kw * dt_s
-        ledger.loss_batt += bpw.loss_kw * dt_s
-        ledger.tem_dc += mp.p_dc_kw * dt_s
-        ledger.traction_dc += max(mp.p_dc_kw, 0.0) * dt_s
-        ledger.regen_dc += max(-mp.p_dc_kw, 0.0) * dt_s
-        ledger.tem_mech += mp.p_mech_kw * dt_s
-        ledger.loss_tem += mp.loss_motor_kw * dt_s
-        ledger.loss_gearbox += mp.loss_gearbox_kw * dt_s
-        ledger.wheel += mp.p_wheel_kw * dt_s
-        ledger.road += step.f_road_n * step.speed_mid_mps * dt_s / 1000.0
-        ledger.brake_friction += step.f_brake_n * step.speed_mid_mps * dt_s / 1000.0
-        ledger.kinetic_delta += 0.5 * m * (step.speed_mps**2 - v**2) / 1000.0
-        ledger.aux += vp.aux_power_kw * dt_s
+        e_fuel = fuel_step_l * kj_per_l
+        acc[0] += e_fuel
+        acc[1] += gp.p_ice_kw * dt_s
+        acc[2] += e_fuel - gp.p_ice_kw * dt_s
+        acc[3] += gp.p_dc_kw * dt_s
+        acc[4] += gp.loss_eg_kw * dt_s
+        acc[5] += bpw.p_chem_kw * dt_s
+        acc[6] += bpw.p_terminal_kw * dt_s
+        acc[7] += bpw.loss_kw * dt_s
+        p_dc = mp.p_dc_kw
+        acc[8] += p_dc * dt_s
+        if p_dc >= 0.0:
+            acc[9] += p_dc * dt_s
+        else:
+            acc[10] -= p_dc * dt_s
+        acc[11] += mp.p_mech_kw * dt_s
+        acc[12] += mp.loss_motor_kw * dt_s
+        acc[13] += mp.loss_gearbox_kw * dt_s
+        acc[14] += mp.p_wheel_kw * dt_s
+        acc[15] += step.f_road_n * step.speed_mid_mps * dt_s / 1000.0
+        acc[16] += step.f_brake_n * step.speed_mid_mps * dt_s / 1000.0
+        acc[17] += 0.5 * m * (step.speed_mps**2 - v**2) / 1000.0
+        acc[18] += aux_kw * dt_s
         if gp.mode != IceMode.OFF:
             ice_on_s += dt_s
         if k % save_interval == 0:
@@ -126,6 +139,7 @@ def simulate_series(
                 mp.speed_rpm, mp.p_dc_kw, float(gp.mode), cmd.p_ice_set_kw, gp.p_ice_kw, gp.p_dc_kw, gp.fuel_lph,
                 bpw.soc, bpw.voltage_v, bpw.current_a, bpw.p_terminal_kw, float(tem.state.gear),
             ))
+    ledger = EnergyLedger(**dict(zip(_LEDGER_FIELDS, acc, strict=True)))
     distance_km = body.state.distance_m / 1000.0
     result = RunResult(
         powertrain="series_hybrid", cycle=cycle.name, strategy=strategy.name, distance_km=distance_km,
