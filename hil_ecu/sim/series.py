@@ -7,7 +7,6 @@ driver (pedals) -> hybrid controller pedal map -> TEM limits -> vehicle body -> 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from hil_ecu.cycles import Cycle

@@ -1,0 +1,150 @@
+"""The paper's dimensioning (Section IV, Table 6) from the measured power and the road-load model.
+
+* design points: engine power at 100 and 130 km/h with 85 % transmission (Table 5's rule: 18 and 32 kW);
+* EG: DC power to hold 130 km/h on +1.5° without the battery, or the highest sustained (60 s) measured
+  demand above 120 km/h if larger, rounded up to 5 kW; the ICE must deliver "more than" that (10 % reserve)
+  and is the smallest engine of the catalogue that does;
+* TEM: the conventional car's performance — 80 % of its rated power continuously, all of it for 30 s;
+* HVB: Ah from the larger of the strategy's energy swing over DOD, the TEM's peak DC power at the peak
+  C-rate, and the 130 km/h design point on the battery alone at the nominal C-rate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hil_ecu.plant.params import PowertrainConfig
+from hil_ecu.plant.vehicle import road_load
+
+# Diesel engines a genset could use: (name, displacement cm3, kW, rpm, N·m, rpm)
+ENGINE_CATALOGUE = (
+    ("1.2 TDI", 1199, 55.0, 4200, 180.0, 2000),
+    ("1.4 TDI", 1422, 66.0, 4000, 230.0, 1750),
+    ("1.6 TDI", 1598, 77.0, 4400, 250.0, 1500),
+    ("2.0 TDI", 1968, 110.0, 4200, 320.0, 1750),
+)
+
+
+@dataclass(frozen=True)
+class SizingResult:
+    design_100_kw: float
+    design_130_kw: float
+    eg_required_kw: float
+    eg_nominal_kw: float
+    ice_required_kw: float
+    ice_name: str
+    ice_displacement_cm3: int
+    ice_peak_kw: float
+    ice_peak_rpm: int
+    ice_torque_nm: float
+    ice_torque_rpm: int
+    tem_nominal_kw: float
+    tem_peak_kw: float
+    tem_peak_s: float
+    tem_rpm: float
+    measured_max_kw: float
+    measured_sustained_high_speed_kw: float | None
+    energy_swing_kwh: float
+    hvb_voltage_v: float
+    hvb_ah: float
+    hvb_kwh: float
+    hvb_nominal_c: float
+    hvb_peak_c: float
+    hvb_ah_by: str
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _ceil_to(x: float, step: float) -> float:
+    return math.ceil(x / step - 1e-9) * step
+
+
+def sustained_high_speed_kw(df: pd.DataFrame, min_speed_kmh: float = 120.0, window_s: float = 60.0) -> float | None:
+    t = df["time_s"].to_numpy(float)
+    period = float(np.median(np.diff(t)))
+    fast = df["speed_kmh"].to_numpy(float) >= min_speed_kmh
+    if fast.sum() * period < window_s:
+        return None
+    p = pd.Series(np.where(fast, df["power_kw"].to_numpy(float), np.nan))
+    rolled = p.rolling(max(int(window_s / period), 1), min_periods=max(int(window_s / period), 1)).mean()
+    return float(rolled.max()) if rolled.notna().any() else None
+
+
+def size_powertrain(profiles: list[pd.DataFrame], config: PowertrainConfig, energy_swing_kwh: float,
+                    dod: float = 0.5, grade_deg: float = 1.5, design_speed_kmh: float = 130.0) -> SizingResult:
+    vp, tp, bp, cp = config.vehicle, config.tem, config.battery, config.conventional
+    eff = cp.driveline_eff
+    d100 = road_load(vp, 100.0, 0.0, 0.0, eff, "paper").p_engine_kw
+    d130 = road_load(vp, design_speed_kmh, 0.0, 0.0, eff, "paper").p_engine_kw
+    chain = tp.gearbox_eff * tp.efficiency
+    hold_dc = road_load(vp, design_speed_kmh, grade_deg).p_wheel_kw / chain
+    sustained = [s for s in (sustained_high_speed_kw(df) for df in profiles) if s is not None]
+    measured_dc = max(sustained) * eff / chain if sustained else 0.0
+    eg_required = max(hold_dc, measured_dc)
+    eg_kw = _ceil_to(eg_required, 5.0)
+    ice_required = round(eg_kw * 1.1, 6)
+    engine = next((e for e in ENGINE_CATALOGUE if e[2] >= ice_required), ENGINE_CATALOGUE[-1])
+    measured_max = max(float(df["power_kw"].max()) for df in profiles) if profiles else 0.0
+    tem_peak = _ceil_to(max(cp.max_power_kw, measured_max * eff / tp.gearbox_eff), 5.0)
+    tem_nominal = _ceil_to(0.8 * tem_peak, 5.0)
+    v = bp.nominal_voltage_v
+    peak_dc_kw = tem_peak / tp.efficiency
+    ah_swing = energy_swing_kwh * 1000.0 / dod / v
+    ah_peak = peak_dc_kw * 1000.0 / (bp.peak_c_rate * v)
+    ah_cruise = road_load(vp, design_speed_kmh).p_wheel_kw / chain * 1000.0 / (bp.nominal_c_rate * v)
+    ah, by = max((ah_swing, "energy swing / DOD"), (ah_peak, "TEM peak at the peak C-rate"),
+                 (ah_cruise, "design point on the battery at the nominal C-rate"))
+    ah = math.ceil(ah - 1e-9)
+    return SizingResult(
+        design_100_kw=d100, design_130_kw=d130, eg_required_kw=eg_required, eg_nominal_kw=eg_kw,
+        ice_required_kw=ice_required, ice_name=engine[0], ice_displacement_cm3=engine[1], ice_peak_kw=engine[2],
+        ice_peak_rpm=engine[3], ice_torque_nm=engine[4], ice_torque_rpm=engine[5], tem_nominal_kw=tem_nominal,
+        tem_peak_kw=tem_peak, tem_peak_s=tp.peak_duration_s, tem_rpm=tp.base_rpm, measured_max_kw=measured_max,
+        measured_sustained_high_speed_kw=max(sustained) if sustained else None, energy_swing_kwh=energy_swing_kwh,
+        hvb_voltage_v=v, hvb_ah=float(ah), hvb_kwh=round(ah * v / 1000.0, 2), hvb_nominal_c=bp.nominal_c_rate,
+        hvb_peak_c=bp.peak_c_rate, hvb_ah_by=by,
+    )
+
+
+def sized_config(config: PowertrainConfig, s: SizingResult) -> PowertrainConfig:
+    """The sizing result as a powertrain configuration, so it can be simulated or run on the rig."""
+    import dataclasses
+
+    scale = s.ice_peak_kw / config.ice.max_power_kw
+    ice = dataclasses.replace(
+        config.ice, displacement_cm3=float(s.ice_displacement_cm3), max_power_kw=s.ice_peak_kw,
+        max_power_rpm=float(s.ice_peak_rpm), max_torque_nm=s.ice_torque_nm, max_torque_rpm=float(s.ice_torque_rpm),
+        torque_curve=tuple((r, t * scale) for r, t in config.ice.torque_curve),
+    )
+    return dataclasses.replace(
+        config, ice=ice,
+        eg=dataclasses.replace(config.eg, nominal_power_kw=s.eg_nominal_kw),
+        tem=dataclasses.replace(config.tem, nominal_power_kw=s.tem_nominal_kw, peak_power_kw=s.tem_peak_kw),
+        battery=dataclasses.replace(config.battery, capacity_ah=s.hvb_ah),
+    )
+
+
+def config_to_toml(config: PowertrainConfig) -> str:
+    """Write a configuration back as the TOML ``--vehicle`` reads."""
+    lines = [f'name = "{config.name}"']
+    for section in ("vehicle", "conventional", "ice", "eg", "tem", "battery", "driver", "fuel"):
+        lines.append(f"\n[{section}]")
+        for key, value in asdict(getattr(config, section)).items():
+            lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(float(value)) if isinstance(value, float) else str(value)

@@ -1,0 +1,118 @@
+"""Statistics (eqs. 20–21), sizing (Table 6), replay of profiles and the report."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hil_ecu.analysis.evaluate import size_and_evaluate
+from hil_ecu.analysis.profile import load_profile
+from hil_ecu.analysis.sizing import size_powertrain
+from hil_ecu.analysis.stats import profile_stats, sample_std, sample_variance
+from hil_ecu.cli import main
+from hil_ecu.cycles import constant_speed_cycle, load_cycle
+from hil_ecu.ems import make_strategy
+from hil_ecu.plant.params import load_config
+from hil_ecu.sim.conventional import simulate_conventional
+from hil_ecu.sim.series import simulate_series
+
+
+def profile_from_conventional(cycle, path):
+    """A 1 Hz profile as the log tool writes it, from a simulated drive of the conventional car."""
+    _, history, _ = simulate_conventional(cycle, load_config(), dt_s=0.1)
+    df = history.to_dataframe()
+    df["power_kw"] = df.engine_kw
+    sec = np.floor(df.time_s - 1e-9).astype(int)
+    g = df.groupby(sec).mean(numeric_only=True).reset_index(drop=True)
+    g["time_s"] = np.arange(len(g)) + 0.5
+    g = g.rename(columns={"engine_torque_nm": "torque_nm"})
+    g[["time_s", "speed_kmh", "engine_rpm", "torque_nm", "power_kw", "fuel_lph"]].to_csv(path, index=False)
+    return path
+
+
+@pytest.fixture(scope="module")
+def wltc_profile(tmp_path_factory):
+    return profile_from_conventional(load_cycle("wltc3b"), tmp_path_factory.mktemp("p") / "wltc.csv")
+
+
+def test_eq20_eq21_sample_variance_and_std():
+    x = np.array([13.0, 14.5, 15.0, 12.5, 14.0])
+    assert sample_variance(x) == pytest.approx(np.var(x, ddof=1))
+    assert sample_std(x) == pytest.approx(np.std(x, ddof=1))
+    assert sample_variance(np.array([2.0, 4.0])) == pytest.approx(2.0)  # 1/(N-1)·sum, not 1/N
+
+
+def test_constant_speed_bin_matches_road_load(tmp_path):
+    path = profile_from_conventional(constant_speed_cycle(100.0, 400.0), tmp_path / "cruise.csv")
+    stats = profile_stats(load_profile(path), (100,))
+    b = stats["speed_bins"][0]
+    assert b["samples"] > 300
+    assert b["mean_power_kw"] == pytest.approx(b["calc_physical_kw"], rel=0.01)
+    assert b["std_kw"] < 0.5
+
+
+def test_trip_summary_idle_share_and_mean_speed(wltc_profile):
+    trip = profile_stats(load_profile(wltc_profile))["trip"]
+    assert trip["mean_speed_kmh"] == pytest.approx(46.5, abs=0.3)
+    assert 0.05 < trip["idle_share"] < 0.25  # WLTC 3b stands still about 13 % of the time
+    assert trip["fuel_l_per_100km"] > 3.0
+
+
+def test_sizing_reproduces_table6():
+    s = size_powertrain([], load_config(), energy_swing_kwh=2.0)
+    assert (s.ice_name, s.ice_displacement_cm3, s.ice_peak_kw, s.ice_torque_nm) == ("1.2 TDI", 1199, 55.0, 180.0)
+    assert s.eg_nominal_kw == 50.0
+    assert (s.tem_nominal_kw, s.tem_peak_kw, s.tem_peak_s) == (100.0, 125.0, 30.0)
+    assert (s.hvb_ah, s.hvb_voltage_v, s.hvb_nominal_c, s.hvb_peak_c) == (54.0, 370.0, 3.0, 7.0)
+    assert s.hvb_kwh == pytest.approx(20.0, abs=0.05)
+    assert round(s.design_100_kw) == 17 and round(s.design_130_kw) == 32  # "almost 18 kW" and "32 kW"
+
+
+def test_replay_agrees_with_the_dynamic_simulation(wltc_profile):
+    _, _, evaluations, _ = size_and_evaluate([load_profile(wltc_profile)], load_config())
+    replayed = evaluations[0]["series_hybrid"]["fuel_l_per_100km"]
+    simulated, _, _ = simulate_series(load_cycle("wltc3b"), make_strategy("paper"), load_config(), 0.1)
+    assert replayed == pytest.approx(simulated.fuel_l_per_100km, rel=0.02)
+    assert evaluations[0]["conventional"]["source"] == "logged fuel rate"
+
+
+def test_size_cli_json_and_toml_round_trip(wltc_profile, tmp_path, capsys):
+    toml = tmp_path / "sized.toml"
+    assert main(["size", str(wltc_profile), "--json", "--out-toml", str(toml)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["sizing"]["eg_nominal_kw"] == 50.0
+    assert out["evaluations"][0]["fuel_saving_pct"] > 0
+    assert main(["simulate", "--cycle", "nedc", "--vehicle", str(toml), "--dt-s", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["series_hybrid"]["soc_start"] == pytest.approx(0.8)
+
+
+def test_report_writes_plots_and_page(wltc_profile, tmp_path, capsys):
+    out = tmp_path / "report"
+    assert main(["report", str(wltc_profile), "--out", str(out)]) == 0
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert len(pngs) == 4 and all((out / p).stat().st_size > 5000 for p in pngs)
+    page = (out / "index.html").read_text()
+    assert all(p in page for p in pngs) and "Table 6" in page
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("time_s,speed_kmh\n0,1\n1,2\n", "lacks column(s) power_kw"),
+        ("time_s,speed_kmh,power_kw\n0,1,2\n1,x,3\n", ":3: missing or non-numeric"),
+        ("time_s,speed_kmh,power_kw\n1,1,2\n0,2,3\n", "not strictly increasing"),
+    ],
+)
+def test_bad_profile_is_one_line_error(tmp_path, capsys, content, message):
+    p = tmp_path / "bad.csv"
+    p.write_text(content)
+    assert main(["size", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_profile_frame_is_plain_pandas(wltc_profile):
+    assert isinstance(load_profile(wltc_profile), pd.DataFrame)
