@@ -13,6 +13,17 @@ from hil_ecu.sim.result import History
 from hil_ecu.sim.series import simulate_series
 
 
+def with_soc_start(config: PowertrainConfig, soc_start: float | None) -> PowertrainConfig:
+    """The configuration with another initial SOC (validated like any battery parameter)."""
+    if soc_start is None:
+        return config
+    import dataclasses
+
+    from hil_ecu.plant.params import validate
+
+    return validate(dataclasses.replace(config, battery=dataclasses.replace(config.battery, soc_initial=soc_start)))
+
+
 def check_sizing(config: PowertrainConfig, cycle) -> None:
     """Refuse a design whose TEM cannot meet the trace's steady road load anywhere on it."""
     from hil_ecu.plant.vehicle import road_load
@@ -53,10 +64,10 @@ def summarise(conv, series, ledger, dt_s: float, config: PowertrainConfig) -> di
 
 def run_comparison(
     cycle_name: str, strategy_name: str, vehicle_file: str | None = None, dt_s: float = 0.1,
-    efficiency: str | None = None,
+    efficiency: str | None = None, soc_start: float | None = None,
 ) -> tuple[dict[str, Any], dict[str, History]]:
     strategy = make_strategy(strategy_name)
-    config = load_config(vehicle_file, efficiency)
+    config = with_soc_start(load_config(vehicle_file, efficiency), soc_start)
     cycle = load_cycle(cycle_name)
     check_sizing(config, cycle)
     conv, conv_hist, _ = simulate_conventional(cycle, config, dt_s)
