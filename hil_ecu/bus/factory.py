@@ -31,7 +31,12 @@ def resolve_bus_config(
         given["bitrate"] = bitrate
     try:
         config = dict(can.util.load_config(config=given))
-    except (can.CanInterfaceNotImplementedError, ValueError) as exc:
+    except can.CanInterfaceNotImplementedError as exc:
+        if "interface" in given:
+            raise BusConfigError(f"invalid bus configuration: {exc}") from exc
+        # nothing names an interface (arguments, environment, config files): the embedded default
+        config = dict(can.util.load_config(config={**given, "interface": DEFAULT_INTERFACE}))
+    except ValueError as exc:
         raise BusConfigError(f"invalid bus configuration: {exc}") from exc
     if not config.get("interface"):
         config["interface"] = DEFAULT_INTERFACE
@@ -73,3 +78,31 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
 
 def bus_from_args(args: argparse.Namespace, **kwargs: Any) -> can.BusABC:
     return open_bus(args.interface, args.channel, args.bitrate, **kwargs)
+
+
+def resolve_bus_config_defaulted(
+    interface: str | None = None, channel: str | int | None = None, bitrate: int | None = None
+) -> dict[str, Any]:
+    """``resolve_bus_config``, but a channel given without any interface (none on the command line, in the
+    environment or config files) means the embedded default interface instead of an error."""
+    try:
+        return resolve_bus_config(interface, channel, bitrate)
+    except BusConfigError:
+        if interface:
+            raise
+        return resolve_bus_config(DEFAULT_INTERFACE, channel, bitrate)
+
+
+def open_rig_bus(
+    interface: str | None = None,
+    channel: str | int | None = None,
+    bitrate: int | None = None,
+    virtual_kwargs: dict[str, Any] | None = None,
+    **kwargs: Any,
+) -> can.BusABC:
+    """``open_bus`` with ``resolve_bus_config_defaulted``; ``virtual_kwargs`` apply only to the virtual interface."""
+    config = resolve_bus_config_defaulted(interface, channel, bitrate)
+    extra = dict(kwargs)
+    if config["interface"] == DEFAULT_INTERFACE and virtual_kwargs:
+        extra.update(virtual_kwargs)
+    return open_bus(config["interface"], config.get("channel"), config.get("bitrate"), **extra)

@@ -1,0 +1,31 @@
+"""0x10 DiagnosticSessionControl.
+
+Positive response ``50 <session> <P2 ms, 2 bytes> <P2* in 10 ms, 2 bytes>`` — udsoncan rejects any
+other length. Entering programming needs the extended session first (NRC 0x22 otherwise), as on
+most production ECUs. Any session change relocks SecurityAccess.
+"""
+
+from __future__ import annotations
+
+from hil_ecu.diag.uds.core import ALL_SESSIONS, NegativeResponse, Nrc, ServerState, Service, Session
+
+
+def handle(state: ServerState, request: bytes, now: float) -> bytes:
+    if len(request) != 2:
+        raise NegativeResponse(Nrc.INCORRECT_MESSAGE_LENGTH_OR_FORMAT)
+    target = Session(request[1] & 0x7F)
+    if target == Session.PROGRAMMING and state.session == Session.DEFAULT:
+        raise NegativeResponse(Nrc.CONDITIONS_NOT_CORRECT)
+    state.enter_session(target)
+    p2 = min(state.config.p2_ms, 0xFFFF)
+    p2_star = min(state.config.p2_star_ms // 10, 0xFFFF)
+    return bytes([0x50, target]) + p2.to_bytes(2, "big") + p2_star.to_bytes(2, "big")
+
+
+SERVICE = Service(
+    sid=0x10,
+    name="DiagnosticSessionControl",
+    handle=handle,
+    nrcs=frozenset({Nrc.SUB_FUNCTION_NOT_SUPPORTED, Nrc.INCORRECT_MESSAGE_LENGTH_OR_FORMAT, Nrc.CONDITIONS_NOT_CORRECT}),
+    subfunctions={s.value: ALL_SESSIONS for s in Session},
+)
