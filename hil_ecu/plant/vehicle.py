@@ -144,7 +144,6 @@ class BodyStep(NamedTuple):
     f_brake_n: float  # friction brake force actually used
     f_road_n: float  # rolling + aero + grade
     traction_limited: bool
-    axle: AxleLoads
 
 
 class VehicleBody:
@@ -190,5 +189,4 @@ class VehicleBody:
         s.speed_mps = v1
         s.accel_mps2 = accel
         s.distance_m += v_mid * dt_s
-        axle = axle_loads(self.p, aero_force_n(self.p, v_mid), grade_rad, accel)
-        return BodyStep(v1, v_mid, accel, f_drive, f_brake, f_road, limited, axle)
+        return BodyStep(v1, v_mid, accel, f_drive, f_brake, f_road, limited)

@@ -96,9 +96,9 @@ def simulate_series(
         step = body.step(f_drive, f_friction, grade, dt_s)
         mp = tem.account(step.f_drive_n, step.speed_mid_mps, dt_s)
         # energy management: the same object the rig's hybrid controller runs
-        ems_in = EmsInputs(
-            p_req_kw=max(mp.p_dc_kw, 0.0), p_recov_kw=max(-mp.p_dc_kw, 0.0), speed_kmh=step.speed_mps * 3.6,
-            soc=batt.state.soc, p_ice_max_kw=genset.max_power_kw(), soc_min=bp.soc_min, soc_max=bp.soc_max,
+        ems_in = EmsInputs(  # positional: p_req, p_recov, speed, soc, p_ice_max, soc_min, soc_max
+            max(mp.p_dc_kw, 0.0), max(-mp.p_dc_kw, 0.0), step.speed_mps * 3.6,
+            batt.state.soc, genset.max_power_kw(), bp.soc_min, bp.soc_max,
         )
         cmd = strategy.step(ems_in, dt_s)
         gp = genset.step(cmd.ice_mode, cmd.p_ice_set_kw, dt_s)
