@@ -116,3 +116,14 @@ def test_bad_profile_is_one_line_error(tmp_path, capsys, content, message):
 
 def test_profile_frame_is_plain_pandas(wltc_profile):
     assert isinstance(load_profile(wltc_profile), pd.DataFrame)
+
+
+def test_log_stats_cli(wltc_profile, capsys):
+    assert main(["log", "stats", str(wltc_profile), "--speed-bins", "30,130", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)[0]
+    assert [b["speed_kmh"] for b in out["speed_bins"]] == [30.0, 130.0]
+    b130 = out["speed_bins"][1]
+    assert b130["samples"] > 5 and b130["std_kw"] > 0
+    assert b130["calc_paper_kw"] == pytest.approx(31.96, abs=0.01)
+    assert main(["log", "stats", str(wltc_profile)]) == 0
+    assert "eqs. 21 and 20" in capsys.readouterr().out

@@ -1,0 +1,100 @@
+"""Samples -> one row per period: per-period means, power from instantaneous products, distance.
+
+The accumulator keeps only per-period sums and counts, so a log of any length is profiled in memory
+proportional to its duration in periods. Power is averaged from per-sample torque x angular speed
+(the mean of the products, not the product of the means), since torque and speed co-vary within a period.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from hil_ecu.errors import LogFormatError
+from hil_ecu.logs.mapping import GRADE, RPM, SPEED, TORQUE
+
+POWER = "power_kw"
+DISTANCE = "distance_km"
+KW_PER_NM_RPM = 2 * math.pi / 60 / 1000
+
+
+def power_kw(torque_nm: np.ndarray, rpm: np.ndarray) -> np.ndarray:
+    return torque_nm * rpm * KW_PER_NM_RPM
+
+
+class PeriodAccumulator:
+    """Sums and counts of samples per period, keyed by column; time is seconds from the profile start."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.sums: dict[str, np.ndarray] = {}
+        self.counts: dict[str, np.ndarray] = {}
+        self.end_s = 0.0
+
+    def add(self, column: str, time_s: np.ndarray, values: np.ndarray) -> None:
+        keep = np.isfinite(values) & np.isfinite(time_s)
+        if not bool(keep.all()):
+            time_s, values = time_s[keep], values[keep]
+        if time_s.size == 0:
+            self.sums.setdefault(column, np.zeros(0))
+            self.counts.setdefault(column, np.zeros(0))
+            return
+        bins = np.floor(time_s / self.period_s).astype(np.int64)
+        if int(bins.min()) < 0:
+            if int(bins.min()) < -1:
+                raise LogFormatError(f"timestamps run backwards by {-float(time_s.min()):.3f} s")
+            np.maximum(bins, 0, out=bins)
+        size = int(bins.max()) + 1
+        self.end_s = max(self.end_s, float(time_s.max()))
+        sums = np.bincount(bins, weights=values, minlength=size)
+        counts = np.bincount(bins, minlength=size).astype(np.float64)
+        for store, new in ((self.sums, sums), (self.counts, counts)):
+            old = store.get(column)
+            if old is None:
+                store[column] = new
+            else:
+                if old.size < new.size:
+                    old = np.pad(old, (0, new.size - old.size))
+                old[: new.size] += new
+                store[column] = old
+
+    @property
+    def periods(self) -> int:
+        return max((a.size for a in self.counts.values()), default=0)
+
+    def means(self, column: str, periods: int) -> np.ndarray:
+        sums = np.pad(self.sums.get(column, np.zeros(0)), (0, periods - self.sums.get(column, np.zeros(0)).size))
+        counts = np.pad(self.counts.get(column, np.zeros(0)), (0, periods - self.counts.get(column, np.zeros(0)).size))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(counts > 0, sums / np.where(counts > 0, counts, 1), np.nan)
+
+
+def fill_short_gaps(values: np.ndarray, max_gap: int) -> np.ndarray:
+    """Linear interpolation across interior runs of at most ``max_gap`` empty periods; longer gaps stay empty."""
+    out = values.copy()
+    known = np.flatnonzero(np.isfinite(values))
+    if known.size < 2 or max_gap <= 0:
+        return out
+    for a, b in zip(known[:-1], known[1:], strict=True):
+        if 1 < b - a <= max_gap + 1:
+            out[a + 1 : b] = np.interp(np.arange(a + 1, b), [a, b], [values[a], values[b]])
+    return out
+
+
+def to_frame(acc: PeriodAccumulator, columns: list[str], max_gap_s: float) -> pd.DataFrame:
+    """The profile table: ``time_s`` first, then speed, rpm, torque, power, distance, grade and extras."""
+    periods = acc.periods
+    max_gap = int(round(max_gap_s / acc.period_s))
+    table: dict[str, np.ndarray] = {"time_s": np.arange(periods) * acc.period_s}
+    for column in (SPEED, RPM, TORQUE, POWER):
+        table[column] = fill_short_gaps(acc.means(column, periods), max_gap)
+    speed = table[SPEED]
+    table[DISTANCE] = np.cumsum(np.where(np.isfinite(speed), speed, 0.0)) * acc.period_s / 3600.0
+    for column in columns:
+        if column not in table:
+            table[column] = fill_short_gaps(acc.means(column, periods), max_gap)
+    order = ["time_s", SPEED, RPM, TORQUE, POWER, DISTANCE] + ([GRADE] if GRADE in table else [])
+    order += [c for c in table if c not in order]
+    return pd.DataFrame({c: table[c] for c in order})
