@@ -77,7 +77,7 @@ class Genset:
         s = self.state
         if mode != IceMode.OFF and s.mode == IceMode.OFF:
             s.starts += 1
-        s.mode = IceMode(mode)
+        s.mode = mode if type(mode) is IceMode else IceMode(mode)
         if s.mode == IceMode.ON:
             p_ice = min(max(p_set_kw, 0.0), self.max_power_kw())
             rpm = self.operating_rpm(p_ice)

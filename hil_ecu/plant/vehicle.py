@@ -152,19 +152,39 @@ class VehicleBody:
     def __init__(self, params: VehicleParams, state: BodyState | None = None) -> None:
         self.p = params
         self.state = state or BodyState()
+        # constants of eqs. (1)–(3) and (9): the step runs thousands of times per cycle
+        self._mg = params.mass_kg * params.g_mps2
+        self._k_aero = 0.5 * params.rho_air_kgm3 * params.cw * params.area_m2
+        self._front = params.driven_axle == "front"
+        self._grade = 0.0
+        self._sin, self._cos = 0.0, 1.0
+
+    def _trig(self, grade_rad: float) -> tuple[float, float]:
+        if grade_rad != self._grade:
+            self._grade, self._sin, self._cos = grade_rad, math.sin(grade_rad), math.cos(grade_rad)
+        return self._sin, self._cos
 
     def resistance_n(self, speed_mps: float, grade_rad: float, headwind_mps: float = 0.0) -> float:
-        """Rolling + aero + grade at ``speed_mps``; no rolling resistance at rest."""
-        f = aero_force_n(self.p, speed_mps, headwind_mps) + grade_force_n(self.p, grade_rad)
+        """Rolling + aero + grade at ``speed_mps`` (eqs. 1–3); no rolling resistance at rest."""
+        sin_g, cos_g = self._trig(grade_rad)
+        v_air = speed_mps + headwind_mps
+        f = self._k_aero * v_air * abs(v_air) + self._mg * sin_g
         if speed_mps > 1e-6:
-            f += rolling_force_n(self.p, grade_rad)
+            f += self.p.mu_roll * self._mg * cos_g
         return f
 
     def grip_limit_n(self, speed_mps: float, grade_rad: float) -> float:
-        """Largest drive force the driven axle can transmit (peak mu times its dynamic load)."""
-        loads = axle_loads(self.p, aero_force_n(self.p, speed_mps), grade_rad, self.state.accel_mps2)
-        axle = loads.front_n if self.p.driven_axle == "front" else loads.rear_n
-        return self.p.tyre_peak_mu * max(axle, 0.0)
+        """Largest drive force the driven axle can transmit: peak mu times its dynamic load, eqs. (9)–(10)."""
+        p = self.p
+        sin_g, cos_g = self._trig(grade_rad)
+        pitch = p.cg_height_m * (self._k_aero * speed_mps * abs(speed_mps) + self._mg * sin_g
+                                 + p.mass_kg * self.state.accel_mps2)
+        static = self._mg * cos_g
+        if self._front:
+            axle = (-pitch + p.cg_to_rear_m * static) / (p.cg_to_front_m + p.cg_to_rear_m)
+        else:
+            axle = (pitch + p.cg_to_front_m * static) / (p.cg_to_front_m + p.cg_to_rear_m)
+        return p.tyre_peak_mu * max(axle, 0.0)
 
     def step(self, f_drive_n: float, f_brake_n: float, grade_rad: float, dt_s: float, headwind_mps: float = 0.0) -> BodyStep:
         """Advance ``dt_s`` with a powertrain force (negative = regeneration) and a friction brake force >= 0."""

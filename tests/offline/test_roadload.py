@@ -73,3 +73,17 @@ def test_axle_loads_static_split_and_sum():
     assert loads.front_n + loads.rear_n == pytest.approx(total)  # eq. (11)
     accel = axle_loads(GOLF, 300.0, 0.0, 2.0)
     assert accel.front_n < loads.front_n and accel.rear_n > loads.rear_n  # load moves rearwards
+
+
+def test_body_uses_eqs_9_10_for_its_grip_limit_and_eqs_1_3_for_resistance():
+    from hil_ecu.plant.vehicle import VehicleBody, grade_force_n, rolling_force_n
+
+    body = VehicleBody(GOLF)
+    body.state.accel_mps2 = 1.5
+    grade = 0.02
+    v = 20.0
+    loads = axle_loads(GOLF, aero_force_n(GOLF, v), grade, 1.5)
+    assert body.grip_limit_n(v, grade) == pytest.approx(GOLF.tyre_peak_mu * loads.front_n, rel=1e-12)
+    expected = aero_force_n(GOLF, v) + grade_force_n(GOLF, grade) + rolling_force_n(GOLF, grade)
+    assert body.resistance_n(v, grade) == pytest.approx(expected, rel=1e-12)
+    assert body.resistance_n(0.0, 0.0) == 0.0  # no rolling resistance at rest
