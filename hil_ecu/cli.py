@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from hil_ecu import __version__
 from hil_ecu.errors import HilEcuError
 
-COMMANDS: tuple[str, ...] = ("roadload", "simulate", "size", "report", "elm327", "log")
+COMMANDS: tuple[str, ...] = ("roadload", "simulate", "size", "report", "elm327", "log", "run", "serve")
 
 
 def build_parser() -> argparse.ArgumentParser:

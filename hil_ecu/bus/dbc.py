@@ -1,0 +1,163 @@
+"""The rig's view of the DBC: messages, cycle times, E2E layout and the signals each node needs.
+
+Everything timed on the bus (periodic transmission, timeouts) comes from the DBC's ``GenMsgCycleTime``;
+E2E protection from the ``E2EProfile`` attribute and the ``<Message>_CRC`` / ``<Message>_Counter`` signals.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import cantools
+from cantools.database.can import Database, Message
+
+from hil_ecu.bus.codec import FastCodec
+from hil_ecu.errors import DbcError
+
+E2E_PROFILE = "J1850_CNT4"
+
+#: Messages and signals the rig reads or writes; a DBC lacking any of them is rejected by name.
+REQUIRED_SIGNALS: dict[str, tuple[str, ...]] = {
+    "EMS_TemCommand": ("TemTorqueRequest", "TemMotorPowerLimit", "TemGenPowerLimit", "HybridMode", "EmsSafeState"),
+    "EMS_GensetCommand": ("IceStateRequest", "GensetPowerSetpoint", "IceSpeedRequest"),
+    "EMS_Status": ("EmsHybridMode", "EmsActiveDtc", "EmsElapsedTime", "EmsPowerRequest"),
+    "EMS_Energy": ("EmsGenPower", "EmsAvgPower", "EmsAvgSpeed"),
+    "TEM_Status": ("TemState", "TemTorqueActual", "TemSpeed", "TemGear"),
+    "TEM_Electrical": ("TemPeakAvailable", "TemDcPower", "TemDcVoltage", "TemDcCurrent"),
+    "TEM_Temperatures": ("TemMotorTemp", "TemInverterTemp", "TemMechPower"),
+    "EG_Status": ("EgState", "EgDcPower", "EgDcCurrent", "EgSpeed"),
+    "EG_Limits": ("EgPowerLimit", "EgDerate"),
+    "ECM_Engine": ("IceState", "EngineSpeed", "EngineTorque", "GearActual"),
+    "ECM_Engine2": ("CoolantTemp", "FuelRate", "IcePower", "FuelUsed"),
+    "ECM_Engine3": ("EngineRefTorque",),
+    "BMS_Status": ("HvbVoltage", "HvbCurrent", "HvbSoc", "BmsState"),
+    "BMS_Limits": ("DischargePowerLimit", "ChargePowerLimit"),
+    "BMS_Cells": ("CellTempMax",),
+    "VEH_Status": ("VehicleSpeed", "AccelPedal", "BrakePedal", "Ignition"),
+    "VEH_Road": ("RoadGrade", "Odometer"),
+}
+
+#: Messages whose loss makes the powertrain unsafe: each must be E2E protected.
+SAFETY_MESSAGES: tuple[str, ...] = (
+    "EMS_TemCommand", "EMS_GensetCommand", "TEM_Status", "TEM_Electrical", "EG_Status", "EG_Limits",
+    "ECM_Engine", "BMS_Status", "BMS_Limits", "VEH_Status",
+)
+
+
+def default_dbc_path() -> Path:
+    """The shipped DBC: ``dbc/`` of the checkout, else a copy packaged under ``hil_ecu/data``."""
+    here = Path(__file__).resolve()
+    for candidate in (here.parents[2] / "dbc" / "series_hybrid.dbc", here.parents[1] / "data" / "series_hybrid.dbc"):
+        if candidate.is_file():
+            return candidate
+    raise DbcError("series_hybrid.dbc not found (looked in dbc/ and hil_ecu/data/)")
+
+
+@dataclass(frozen=True)
+class MessageSpec:
+    """One DBC message as the rig schedules and checks it."""
+
+    name: str
+    frame_id: int
+    length: int
+    sender: str
+    cycle_time_s: float | None
+    crc_signal: str | None
+    counter_signal: str | None
+    codec: FastCodec
+    crc_byte: int = 0
+
+    @property
+    def protected(self) -> bool:
+        return self.crc_signal is not None
+
+
+class RigDbc:
+    """A loaded, validated DBC with a fast codec per message."""
+
+    def __init__(self, db: Database, path: Path | None = None, required: Mapping[str, Iterable[str]] | None = None):
+        self.db = db
+        self.path = path
+        self._check_required(REQUIRED_SIGNALS if required is None else required)
+        self.messages: dict[str, MessageSpec] = {}
+        self.by_id: dict[int, MessageSpec] = {}
+        for message in db.messages:
+            spec = _spec(message)
+            self.messages[spec.name] = spec
+            self.by_id[spec.frame_id] = spec
+
+    def _check_required(self, required: Mapping[str, Iterable[str]]) -> None:
+        names = {m.name: m for m in self.db.messages}
+        where = f"DBC {self.path}" if self.path else "DBC"
+        for message_name, signals in required.items():
+            if message_name not in names:
+                raise DbcError(f"{where} lacks required message {message_name}")
+            have = {s.name for s in names[message_name].signals}
+            for signal in signals:
+                if signal not in have:
+                    raise DbcError(f"{where} lacks required signal {message_name}.{signal}")
+        for message_name in SAFETY_MESSAGES:
+            if message_name in names:
+                have = {s.name for s in names[message_name].signals}
+                if f"{message_name}_CRC" not in have or f"{message_name}_Counter" not in have:
+                    raise DbcError(f"{where}: safety message {message_name} lacks {message_name}_CRC/_Counter (E2E)")
+
+    def __getitem__(self, name: str) -> MessageSpec:
+        try:
+            return self.messages[name]
+        except KeyError:
+            raise DbcError(f"DBC has no message {name}") from None
+
+    def sent_by(self, node: str) -> list[MessageSpec]:
+        """Periodic messages whose DBC sender is ``node``, in frame-ID order."""
+        return sorted(
+            (m for m in self.messages.values() if m.sender == node and m.cycle_time_s), key=lambda m: m.frame_id
+        )
+
+
+def _spec(message: Message) -> MessageSpec:
+    profile = message.dbc.attributes.get("E2EProfile") if message.dbc else None
+    profile_value = profile.value if profile is not None else None
+    enum_values = profile.definition.choices if profile is not None and profile.definition.choices else []
+    protected = profile_value == E2E_PROFILE or (
+        isinstance(profile_value, int) and 0 <= profile_value < len(enum_values) and enum_values[profile_value] == E2E_PROFILE
+    )
+    names = {s.name for s in message.signals}
+    crc, counter = f"{message.name}_CRC", f"{message.name}_Counter"
+    if protected and (crc not in names or counter not in names):
+        raise DbcError(f"DBC message {message.name} is E2E protected but lacks {crc} or {counter}")
+    if not protected and (crc in names or counter in names):
+        protected = crc in names and counter in names
+    crc_byte = 0
+    if protected:
+        sig = message.get_signal_by_name(crc)
+        if sig.length != 8 or sig.start % 8 or sig.byte_order != "little_endian":
+            raise DbcError(f"DBC message {message.name}: {crc} must be one whole byte")
+        crc_byte = sig.start // 8
+    return MessageSpec(
+        name=message.name,
+        frame_id=message.frame_id,
+        length=message.length,
+        sender=message.senders[0] if message.senders else "",
+        cycle_time_s=message.cycle_time / 1000.0 if message.cycle_time else None,
+        crc_signal=crc if protected else None,
+        counter_signal=counter if protected else None,
+        codec=FastCodec(message),
+        crc_byte=crc_byte,
+    )
+
+
+def load_dbc(path: str | Path | None = None, required: Mapping[str, Iterable[str]] | None = None) -> RigDbc:
+    """Load and validate the rig DBC (strict cantools parsing); problems become one-line ``DbcError``s."""
+    dbc_path = Path(path) if path is not None else default_dbc_path()
+    try:
+        db = cantools.database.load_file(str(dbc_path), strict=True)
+    except FileNotFoundError:
+        raise DbcError(f"DBC file not found: {dbc_path}") from None
+    except Exception as exc:  # cantools raises a variety of parse errors
+        raise DbcError(f"cannot load DBC {dbc_path}: {exc}") from exc
+    if not isinstance(db, Database):
+        raise DbcError(f"{dbc_path} is not a CAN database")
+    return RigDbc(db, dbc_path, required)

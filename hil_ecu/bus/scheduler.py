@@ -1,0 +1,67 @@
+"""The lockstep scheduler: per tick, every task whose period is due runs, in one fixed order.
+
+Nodes drain their received frames at the start of their task, so with a synchronous transport a
+frame sent earlier in the same tick is seen later in it: the order of the task list is the order
+of the offline simulator's loop. The clock decides whether a tick waits (wall) or not (simulated).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from hil_ecu.bus.clock import SimulatedClock, WallClock
+
+
+@dataclass
+class Task:
+    """``fn(now_s)`` every ``period_ticks`` ticks, first at tick ``offset_ticks``."""
+
+    name: str
+    fn: Callable[[float], None]
+    period_ticks: int = 1
+    offset_ticks: int = 0
+
+    def due(self, tick: int) -> bool:
+        return tick >= self.offset_ticks and (tick - self.offset_ticks) % self.period_ticks == 0
+
+
+class LockstepScheduler:
+    def __init__(self, clock: SimulatedClock | WallClock) -> None:
+        self.clock = clock
+        self.tasks: list[Task] = []
+        self.tick = 0
+        self.stop_event = threading.Event()
+
+    @property
+    def tick_s(self) -> float:
+        return self.clock.tick_s
+
+    def add(self, task: Task) -> Task:
+        self.tasks.append(task)
+        return task
+
+    def step(self) -> None:
+        """Run one tick: wait for it (wall clock), then every due task in order."""
+        tick = self.tick
+        self.clock.wait_for_tick(tick)
+        now = tick * self.clock.tick_s
+        for task in self.tasks:
+            if task.period_ticks == 1 or task.due(tick):
+                task.fn(now)
+        self.tick = tick + 1
+
+    def run(self, n_ticks: int | None = None, until: Callable[[], bool] | None = None) -> int:
+        """Run ``n_ticks`` ticks (or until ``until()`` or ``stop()``); returns the ticks run."""
+        done = 0
+        stop = self.stop_event
+        while (n_ticks is None or done < n_ticks) and not stop.is_set():
+            if until is not None and until():
+                break
+            self.step()
+            done += 1
+        return done
+
+    def stop(self) -> None:
+        self.stop_event.set()

@@ -1,0 +1,70 @@
+"""``hil-ecu run``: every node of the powertrain in one process on a python-can bus, a summary at the end."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from hil_ecu.bus.factory import add_bus_arguments
+
+
+def add_rig_arguments(p: argparse.ArgumentParser, clock_default: str = "simulated") -> None:
+    """Options ``run`` and ``serve`` share."""
+    p.add_argument("--cycle", default="wltc3b", help="wltc3b, nedc or a CSV trace (time_s,speed_kmh[,grade_deg])")
+    p.add_argument("--vehicle", default="series-hybrid", help="series-hybrid, conventional or a FILE.toml")
+    p.add_argument("--strategy", default="paper", help="energy management: paper, thermostat, follower")
+    p.add_argument("--efficiency", default=None, choices=("ideal", "with-inverters"),
+                   help="EG/TEM efficiency preset (Section IV), as simulate --efficiency")
+    p.add_argument("--clock", default=clock_default, choices=("simulated", "wall"),
+                   help="simulated: deterministic lockstep as fast as possible; wall: real time")
+    p.add_argument("--rate-hz", type=float, default=100.0, help="EMS task / scheduler tick rate (default 100)")
+    p.add_argument("--plant-dt-s", type=float, default=0.1,
+                   help="plant and strategy step, as the offline simulator's dt (default 0.1 s)")
+    p.add_argument("--duration-s", type=float, default=None, help="stop after this much rig time")
+    p.add_argument("--log", default=None, help="write the full CAN trace (.log, .asc, .blf, ... via python-can)")
+    p.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help="inject a fault, e.g. bms:silent@600-900, tem:freeze@300, bms:crc@100, eg:derate=50%%@900")
+    p.add_argument("--dbc", default=None, help="DBC file (default: dbc/series_hybrid.dbc)")
+    p.add_argument("--start-at", type=float, default=None,
+                   help="wall clock only: start tick 0 at this UNIX time, so processes of a split rig share t=0")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_bus_arguments(p)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("run", help="run the whole rig (all ECUs) on a CAN bus and summarise",
+                              description=__doc__)
+    add_rig_arguments(p)
+    p.set_defaults(func=run)
+
+
+def options_from_args(args: argparse.Namespace, nodes: list[str] | None = None, run_forever: bool = False):
+    from hil_ecu.rig.setup import RigOptions
+
+    return RigOptions(
+        cycle=args.cycle, vehicle=args.vehicle, strategy=args.strategy, efficiency=args.efficiency, interface=args.interface, channel=args.channel,
+        bitrate=args.bitrate, clock=args.clock, rate_hz=args.rate_hz, plant_dt_s=args.plant_dt_s,
+        duration_s=args.duration_s, log=args.log, faults=list(args.fault), nodes=nodes, dbc=args.dbc,
+        run_forever=run_forever, start_at=args.start_at, arm_on_first_frame=nodes is not None,
+    )
+
+
+def print_record(record: dict, as_json: bool) -> None:
+    from hil_ecu.rig.summary import format_summary
+
+    if as_json:
+        json.dump(record, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(format_summary(record))
+
+
+def run(args: argparse.Namespace) -> int:
+    from hil_ecu.rig.setup import build_rig, run_built
+
+    built = build_rig(options_from_args(args))
+    with built.rig:
+        record = run_built(built)
+    print_record(record, args.json)
+    return 0

@@ -1,0 +1,266 @@
+"""Node framework: periodic transmission from the DBC's cycle times, E2E-checked reception, timeouts.
+
+A node never touches a bus itself: the rig gives it a ``send`` callable and appends received frames to
+its ``inbox``; the node drains the inbox at the start of each of its scheduler slots. That keeps one
+code path for the simulated clock (frames delivered synchronously within a tick) and the wall clock
+(frames appended by a python-can ``Notifier`` thread; ``deque.append`` is thread-safe).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import can
+
+from hil_ecu.bus.clock import ticks
+from hil_ecu.bus.dbc import MessageSpec, RigDbc
+from hil_ecu.bus.e2e import E2EReceiver, E2EStatus, protect
+from hil_ecu.bus.scheduler import Task
+from hil_ecu.nodes.faults import FTB_COUNTER, FTB_CRC, FTB_MISSING, FaultSpec
+
+_BAD_CRC, _REPEATED = E2EStatus.BAD_CRC, E2EStatus.REPEATED
+TIMEOUT_CYCLES = 3  # a message missing for 3 cycle times is a fault
+RECOVERY_FRAMES = 2  # consecutive valid fresh frames that end a timeout
+
+
+@dataclass
+class TxEntry:
+    """One periodic message: its physical values, alive counter and the last encoding of the values."""
+
+    spec: MessageSpec
+    period_ticks: int
+    values: dict[str, float] = field(default_factory=dict)
+    counter: int = 0
+    last_payload: bytes | None = None
+    frozen_payload: bytes | None = None
+    base: int | None = None  # values encoded with counter 0; re-encoded only after ``set``
+
+    def set(self, values: dict[str, float]) -> None:
+        self.values.update(values)
+        self.base = None
+
+
+@dataclass
+class MonitorEvent:
+    time_s: float
+    message: str
+    sender: str
+    kind: str  # "timeout" or "recovered"
+    ftb: int
+
+
+class RxEntry:
+    """One subscribed message: E2E state, timeout monitor and the latest valid payload."""
+
+    __slots__ = ("spec", "e2e", "timeout_s", "last_valid_s", "timed_out", "good_run", "last_problem", "payload",
+                 "_decoded_for", "_decoded", "counter_shift", "counter_mask", "monitored", "received")
+
+    def __init__(self, spec: MessageSpec, monitored: bool, start_s: float) -> None:
+        self.spec = spec
+        self.e2e = E2EReceiver(spec.frame_id, spec.crc_byte) if spec.protected else None
+        self.monitored = monitored and spec.cycle_time_s is not None
+        self.timeout_s = TIMEOUT_CYCLES * (spec.cycle_time_s or 0.0)
+        self.last_valid_s = start_s
+        self.timed_out = False
+        self.good_run = 0
+        self.last_problem = FTB_MISSING
+        self.payload: bytes | None = None
+        self._decoded_for: bytes | None = None
+        self._decoded: dict[str, float] | None = None
+        self.received = 0
+        if spec.counter_signal:
+            start, length, _signed = spec.codec.layout[spec.counter_signal]
+            self.counter_shift, self.counter_mask = start, (1 << length) - 1
+        else:
+            self.counter_shift, self.counter_mask = 0, 0
+
+    def signals(self) -> dict[str, float] | None:
+        """Decoded latest valid payload (decoded once per new payload)."""
+        payload = self.payload
+        if payload is None:
+            return None
+        if payload is not self._decoded_for:
+            self._decoded = self.spec.codec.decode(payload)
+            self._decoded_for = payload
+        return self._decoded
+
+
+class Node:
+    """Base of every emulated ECU. Subclasses declare slots (scheduler tasks) and fill ``tx`` values."""
+
+    dbc_name: ClassVar[str] = ""
+    #: which slot transmits which message; messages not listed go out in the node's last slot
+    slot_messages: ClassVar[dict[str, tuple[str, ...]]] = {}
+
+    def __init__(self, dbc: RigDbc, tick_s: float, plant_dt_s: float, faults: Iterable[FaultSpec] = ()) -> None:
+        self.dbc = dbc
+        self.tick_s = tick_s
+        self.plant_dt_s = plant_dt_s
+        self.plant_ticks = ticks(plant_dt_s, tick_s)
+        self.faults = [f for f in faults if f.node == self.dbc_name]
+        self.inbox: deque[can.Message] = deque()
+        self.send: Callable[[can.Message], None] = lambda msg: None
+        self.tx: dict[str, TxEntry] = {
+            spec.name: TxEntry(spec, ticks(spec.cycle_time_s or tick_s, tick_s)) for spec in dbc.sent_by(self.dbc_name)
+        }
+        self.rx: dict[int, RxEntry] = {}
+        self._rx_by_name: dict[str, RxEntry] = {}
+        self.events: list[MonitorEvent] = []
+        self.stats = {"frames_rx": 0, "frames_tx": 0, "e2e_errors": 0, "stale_frames": 0, "bad_dlc": 0,
+                      "ignored_frames": 0, "timeouts": 0, "recoveries": 0}
+        self.start_s = 0.0
+        self.arm_on_first_frame = False
+        self._fault_active: list[FaultSpec] = []
+
+    # -- configuration -------------------------------------------------------------------------
+    def subscribe(self, name: str, monitored: bool = True) -> RxEntry:
+        spec = self.dbc[name]
+        entry = RxEntry(spec, monitored, self.start_s)
+        self.rx[spec.frame_id] = entry
+        self._rx_by_name[name] = entry
+        return entry
+
+    def slots(self) -> list[tuple[str, Callable[[float, int], None]]]:
+        """(slot name, step function(now_s, tick)) in this node's order; the rig interleaves nodes' slots."""
+        return [(f"{self.dbc_name.lower()}.main", self.step)]
+
+    def step(self, now_s: float, tick: int) -> None:
+        """Periodic work of the node's default slot (plant or control step)."""
+
+    def tasks(self) -> dict[str, Task]:
+        """Scheduler tasks by slot name: drain, check timeouts, the slot's step, then its due frames."""
+        slots = self.slots()
+        assigned = {m for names in self.slot_messages.values() for m in names}
+        out: dict[str, Task] = {}
+        for index, (slot_name, fn) in enumerate(slots):
+            names = list(self.slot_messages.get(slot_name, ()))
+            if index == len(slots) - 1:
+                names += [n for n in self.tx if n not in assigned]
+            entries = [self.tx[n] for n in names if n in self.tx]
+            out[slot_name] = Task(slot_name, self._make_task(fn, entries, check_timeouts=index == 0))
+        return out
+
+    def _make_task(self, fn: Callable[[float, int], None], entries: list[TxEntry],
+                   check_timeouts: bool) -> Callable[[float], None]:
+        tick_s = self.tick_s
+
+        def run(now_s: float) -> None:
+            tick = int(now_s / tick_s + 0.5)
+            if self.inbox:
+                self.drain(now_s)
+            if check_timeouts:
+                self.check_timeouts(now_s)
+            fn(now_s, tick)
+            for entry in entries:
+                if tick % entry.period_ticks == 0:
+                    self._transmit(entry, now_s)
+
+        return run
+
+    def is_plant_tick(self, tick: int) -> bool:
+        return tick % self.plant_ticks == 0
+
+    # -- reception -------------------------------------------------------------------------------
+    def drain(self, now_s: float) -> None:
+        inbox, rx, stats = self.inbox, self.rx, self.stats
+        while inbox:
+            msg = inbox.popleft()
+            entry = rx.get(msg.arbitration_id)
+            if entry is None:
+                continue
+            if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
+                stats["ignored_frames"] += 1
+                continue
+            data = msg.data
+            if len(data) != entry.spec.length:
+                stats["bad_dlc"] += 1
+                continue
+            stats["frames_rx"] += 1
+            entry.received += 1
+            if entry.e2e is not None:
+                counter = (int.from_bytes(data, "little") >> entry.counter_shift) & entry.counter_mask
+                status = entry.e2e.check(data, counter)
+                if status == _BAD_CRC:
+                    stats["e2e_errors"] += 1
+                    entry.last_problem = FTB_CRC
+                    entry.good_run = 0
+                    continue
+                if status == _REPEATED:
+                    stats["stale_frames"] += 1
+                    entry.last_problem = FTB_COUNTER
+                    entry.good_run = 0
+                    continue
+            entry.payload = bytes(data)
+            entry.last_valid_s = now_s
+            entry.good_run += 1
+            if entry.timed_out and entry.good_run >= RECOVERY_FRAMES:
+                entry.timed_out = False
+                stats["recoveries"] += 1
+                self.events.append(MonitorEvent(now_s, entry.spec.name, entry.spec.sender, "recovered", 0))
+                self.on_monitor_event(self.events[-1])
+
+    def check_timeouts(self, now_s: float) -> None:
+        for entry in self.rx.values():
+            if self.arm_on_first_frame and not entry.received:
+                continue
+            if entry.monitored and not entry.timed_out and now_s - entry.last_valid_s > entry.timeout_s + 1e-9:
+                entry.timed_out = True
+                entry.good_run = 0
+                self.stats["timeouts"] += 1
+                ftb = entry.last_problem if entry.received else FTB_MISSING
+                self.events.append(MonitorEvent(now_s, entry.spec.name, entry.spec.sender, "timeout", ftb))
+                self.on_monitor_event(self.events[-1])
+                entry.last_problem = FTB_MISSING
+
+    def on_monitor_event(self, event: MonitorEvent) -> None:
+        """Hook for nodes that react to a timeout or recovery (the EMS's safe state)."""
+
+    def signals(self, name: str) -> dict[str, float] | None:
+        return self._rx_by_name[name].signals()
+
+    def rx_ok(self, name: str) -> bool:
+        entry = self._rx_by_name[name]
+        return entry.payload is not None and not entry.timed_out
+
+    # -- transmission ----------------------------------------------------------------------------
+    def active_faults(self, now_s: float) -> list[FaultSpec]:
+        return [f for f in self.faults if f.active(now_s)] if self.faults else []
+
+    def _transmit(self, entry: TxEntry, now_s: float) -> None:
+        spec = entry.spec
+        faults = self.active_faults(now_s) if self.faults else ()
+        kinds = {f.kind for f in faults}
+        if "silent" in kinds:
+            return
+        if "freeze" in kinds and entry.last_payload is not None:
+            payload = entry.frozen_payload = entry.frozen_payload or entry.last_payload
+        else:
+            entry.frozen_payload = None
+            if entry.base is None:
+                if spec.counter_signal:
+                    entry.values[spec.counter_signal] = 0
+                entry.base = int.from_bytes(spec.codec.encode(entry.values), "little")
+            if spec.counter_signal:
+                start, length, _signed = spec.codec.layout[spec.counter_signal]
+                payload = (entry.base | (entry.counter << start)).to_bytes(spec.length, "little")
+                entry.counter = (entry.counter + 1) & ((1 << length) - 1)
+            else:
+                payload = entry.base.to_bytes(spec.length, "little")
+            if spec.crc_signal:
+                payload = protect(spec.frame_id, payload, spec.crc_byte)
+                if "crc" in kinds:
+                    corrupted = bytearray(payload)
+                    corrupted[spec.crc_byte] ^= 0xFF
+                    payload = bytes(corrupted)
+            entry.last_payload = payload
+        self.stats["frames_tx"] += 1
+        self.send(can.Message(arbitration_id=spec.frame_id, data=payload, is_extended_id=False, timestamp=now_s,
+                              check=False))
+
+    # -- results ---------------------------------------------------------------------------------
+    def result(self) -> dict[str, float]:
+        """Physical results this node owns (merged into the run summary)."""
+        return {}

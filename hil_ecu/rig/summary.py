@@ -1,0 +1,122 @@
+"""The run summary: the offline simulator's result keys plus bus, E2E, timeout, fault and loop figures."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hil_ecu.sim.result import RunResult
+from hil_ecu.sim.series import soc_corrected_fuel_l
+
+
+def _result(built: Any) -> RunResult | None:
+    """The same ``RunResult`` the offline simulator returns, from the nodes that own each quantity."""
+    nodes, ctx = built.nodes, built.ctx
+    merged: dict[str, float] = {}
+    for node in nodes.values():
+        merged.update(node.result())
+    if "distance_km" not in merged:
+        return None
+    steps = ctx.n_steps if ctx.n_steps is not None else built.rig.scheduler.tick // max(1, next(iter(nodes.values())).plant_ticks)
+    duration = steps * ctx.plant_dt_s
+    if ctx.powertrain == "conventional":
+        return RunResult(powertrain="conventional", cycle=ctx.cycle.name, strategy=None, distance_km=merged["distance_km"],
+                         duration_s=duration, fuel_l=merged.get("fuel_l", 0.0), trace_miss_s=merged["trace_miss_s"])
+    complete = all(n in nodes for n in ("VEH", "EMS", "TEM", "EG", "BMS"))
+    led = ctx.ledger
+    fuel_l = merged.get("fuel_l", 0.0)
+    return RunResult(
+        powertrain="series_hybrid", cycle=ctx.cycle.name, strategy=ctx.strategy_name, distance_km=merged["distance_km"],
+        duration_s=duration, fuel_l=fuel_l, trace_miss_s=merged["trace_miss_s"],
+        soc_start=merged.get("soc_start"), soc_end=merged.get("soc_end"), ice_on_s=merged.get("ice_on_s", 0.0),
+        ice_starts=int(merged.get("ice_starts", 0)), electric_kwh=led.batt_terminal_out / 3600.0,
+        fuel_l_soc_corrected=soc_corrected_fuel_l(ctx.config, fuel_l, led.batt_chem_out / 3600.0) if complete else None,
+        balance_error=led.balance_error() if complete else None,
+    )
+
+
+def _faults(built: Any) -> list[dict[str, Any]]:
+    """Each injected fault with who detected it, the DTC, detection latency and recovery."""
+    ems = built.nodes.get("EMS")
+    records = list(ems.records) if ems is not None else []
+    events = sorted((e for n in built.nodes.values() for e in n.events), key=lambda e: e.time_s)
+    out = []
+    for spec in built.faults:
+        entry: dict[str, Any] = {"spec": spec.text, "node": spec.node, "kind": spec.kind, "start_s": spec.start_s,
+                                 "end_s": spec.end_s, "detected": False}
+        rec = next((r for r in records if r.node == spec.node and r.detected_s >= spec.start_s - 1e-9), None)
+        if rec is not None:
+            entry.update(rec.as_dict())
+            entry.update({"detected": True, "detected_by": "EMS", "latency_s": round(rec.detected_s - spec.start_s, 4)})
+        else:
+            ev = next((e for e in events if e.sender == spec.node and e.kind == "timeout" and e.time_s >= spec.start_s), None)
+            if ev is not None:
+                owner = next(n.dbc_name for n in built.nodes.values() if ev in n.events)
+                entry.update({"detected": True, "detected_by": owner, "message": ev.message, "ftb": f"0x{ev.ftb:02X}",
+                              "detected_s": round(ev.time_s, 4), "latency_s": round(ev.time_s - spec.start_s, 4)})
+                rec_ev = next((e for e in events if e.sender == spec.node and e.kind == "recovered" and e.time_s > ev.time_s), None)
+                entry["recovered_s"] = None if rec_ev is None else round(rec_ev.time_s, 4)
+        out.append(entry)
+    return out
+
+
+def summary_record(built: Any, wall_s: float, cpu_s: float) -> dict[str, Any]:
+    rig = built.rig
+    out: dict[str, Any] = {}
+    result = _result(built)
+    if result is not None:
+        out[result.powertrain] = result.as_dict()
+    else:  # split rig without the vehicle node: this process's share of the result
+        merged: dict[str, Any] = {}
+        for node in built.nodes.values():
+            merged.update(node.result())
+        out[built.ctx.powertrain] = {k: round(v, 6) if isinstance(v, float) else v for k, v in merged.items()}
+    stats: dict[str, int] = {}
+    for node in built.nodes.values():
+        for key, value in node.stats.items():
+            stats[key] = stats.get(key, 0) + value
+    sim_s = rig.scheduler.tick * rig.clock.tick_s
+    out.update({
+        "clock": rig.clock.kind,
+        "nodes": [n.dbc_name for n in built.nodes.values()],
+        "simulated_s": round(sim_s, 3),
+        "wall_s": round(wall_s, 3),
+        "cpu_s": round(cpu_s, 3),
+        "cpu_share": round(cpu_s / wall_s, 4) if wall_s > 0 else 0.0,
+        "realtime_factor": round(sim_s / wall_s, 2) if wall_s > 0 else 0.0,
+        "frames_total": rig.frames_total,
+        "frames_by_id": {f"0x{k:03X}": v for k, v in sorted(rig.frames_by_id.items())},
+        "e2e_errors": stats.get("e2e_errors", 0),
+        "stale_frames": stats.get("stale_frames", 0),
+        "bad_dlc_frames": stats.get("bad_dlc", 0),
+        "unknown_id_frames": rig.unknown_ids,
+        "timeouts": stats.get("timeouts", 0),
+        "recoveries": stats.get("recoveries", 0),
+        "faults": _faults(built),
+        "dtcs": [r.as_dict() for r in built.nodes["EMS"].records] if "EMS" in built.nodes else [],
+    })
+    loop = rig.clock.stats.summary() if rig.clock.kind == "wall" else {
+        "jitter_p50_ms": 0.0, "jitter_p99_ms": 0.0, "jitter_max_ms": 0.0, "overruns": 0}
+    out["loop"] = {key: round(value, 4) if isinstance(value, float) else value for key, value in loop.items()}
+    out["loop"]["rate_hz"] = round(1.0 / rig.clock.tick_s, 3)
+    return out
+
+
+def format_summary(record: dict[str, Any]) -> str:
+    """Human-readable summary lines."""
+    lines = []
+    for key, value in record.items():
+        if key in ("frames_by_id", "faults", "dtcs"):
+            continue
+        if isinstance(value, dict):
+            lines.extend(f"{key + '.' + k:<48} {v}" for k, v in value.items())
+        else:
+            lines.append(f"{key:<48} {value}")
+    lines.append("frames by id: " + ", ".join(f"{k}={v}" for k, v in record["frames_by_id"].items()))
+    for fault in record["faults"]:
+        if fault.get("detected"):
+            lines.append(f"fault {fault['spec']}: detected by {fault.get('detected_by')} after {fault['latency_s']} s"
+                         f" {fault.get('description', fault.get('message', ''))};"
+                         f" recovered at {fault.get('recovered_s')}")
+        else:
+            lines.append(f"fault {fault['spec']}: NOT detected")
+    return "\n".join(lines)
