@@ -25,10 +25,6 @@ IGNITION_ON = 2
 DRIVE = 3
 
 
-def tem_wheel_force_n(tem: TractionMotor, torque_nm: float) -> float:
-    """Shaft torque to force at the wheels through the TEM gearbox (as ``TractionMotor.apply`` does)."""
-    ratio, eta, r = tem.ratio(), tem.p.gearbox_eff, tem.r
-    return torque_nm * ratio * eta / r if torque_nm >= 0.0 else torque_nm * ratio / (eta * r)
 
 
 class VehicleNode(Node):
@@ -96,7 +92,7 @@ class VehicleNode(Node):
             if sig is None:
                 return 0.0
             self.tem_model.state.gear = min(int(sig["TemGear"]), len(self.tem_model.p.gear_ratios) - 1)
-            return tem_wheel_force_n(self.tem_model, sig["TemTorqueActual"])
+            return self.tem_model.wheel_force_n(sig["TemTorqueActual"])
         sig = self.signals("ECM_Engine")
         if sig is None:
             return 0.0

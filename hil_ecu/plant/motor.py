@@ -72,6 +72,11 @@ class TractionMotor:
         omega = self.shaft_speed_rad_s(speed_mps)
         return self.max_torque_nm(omega, self.p.peak_power_kw) * self.ratio() * self.p.gearbox_eff / self.r
 
+    def wheel_force_n(self, torque_nm: float) -> float:
+        """Shaft torque to force at the wheels through the gearbox in its current ratio (losses both ways)."""
+        ratio, eta = self.ratio(), self.p.gearbox_eff
+        return torque_nm * ratio * eta / self.r if torque_nm >= 0.0 else torque_nm * ratio / (eta * self.r)
+
     def torque_request_nm(self, accel_pedal: float, regen_force_n: float, speed_mps: float) -> float:
         """Pedal map of the hybrid controller: accelerator fraction of the peak envelope, or regeneration."""
         if accel_pedal > 0.0:
@@ -97,14 +102,12 @@ class TractionMotor:
             t = min(torque_request_nm, t_max)
             if omega > 1e-6:
                 t = min(t, max(p_dc_limit_kw, 0.0) * 1000.0 * self.p.efficiency / omega)
-            force = t * self.ratio() * self.p.gearbox_eff / self.r
         else:
             t = max(torque_request_nm, -t_max * self.p.regen_fraction)
             if omega > 1e-6:
                 t = max(t, -max(p_charge_limit_kw, 0.0) * 1000.0 / (self.p.efficiency * omega))
-            force = t * self.ratio() / (self.p.gearbox_eff * self.r)
         self.state.torque_nm = t
-        return force
+        return self.wheel_force_n(t)
 
     def account(self, force_wheel_n: float, speed_mid_mps: float, dt_s: float) -> MotorPower:
         """Energy flows for the force the road took, at the step's mean speed; updates the thermal budget."""
