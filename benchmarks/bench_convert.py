@@ -4,16 +4,20 @@ Generates one multi-message log (default: 6 DBC messages x 100 Hz x 1 h = 2.16 M
 text and the same frames as MF4, then runs each contender in its own subprocess and reports frames/s
 and peak resident memory (``ru_maxrss`` of that subprocess). python-can + cantools is run on a subset
 and extrapolated (labelled). asammdf runs ``MDF.extract_bus_logging`` on the MF4, once with the full
-DBC and once with a DBC of only the messages the profile needs. The last line is
-``speedup_vs_asammdf=<x>`` against the latter.
+DBC and once with a DBC of only the messages the profile needs. Ours runs ``--repeat`` times, each in a
+fresh subprocess as the CLI would, and the median is reported (the spread of the runs is printed too);
+its peak RSS is the largest of the process and the workers it forks. The last line is
+``speedup_vs_asammdf=<x>`` against the lean asammdf run.
 
-    python benchmarks/bench_convert.py [--seconds 3600] [--messages 6] [--rate-hz 100] [--keep DIR]
+    python benchmarks/bench_convert.py [--seconds 3600] [--messages 6] [--rate-hz 100] [--repeat 5] [--keep DIR]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -137,8 +141,22 @@ def _child(name: str, args: dict) -> None:
     import resource
 
     out = {"ours": contender_ours, "pycan": contender_pycan, "asammdf": contender_asammdf}[name](args)
-    out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    peak_kb = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    out["peak_rss_mb"] = peak_kb / 1024
     print(json.dumps(out))
+
+
+def run_repeated(name: str, args: dict, repeat: int) -> tuple[dict, list[float]]:
+    """``repeat`` fresh runs; the run with the median time, and all times (a busy machine skews single runs)."""
+    runs = sorted((run_child(name, args) for _ in range(max(1, repeat))), key=lambda r: r["seconds"])
+    median = dict(runs[len(runs) // 2])
+    median["seconds"] = statistics.median(r["seconds"] for r in runs)
+    median["peak_rss_mb"] = max(r["peak_rss_mb"] for r in runs)
+    return median, [r["seconds"] for r in runs]
+
+
+def cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def run_child(name: str, args: dict) -> dict:
@@ -168,6 +186,7 @@ def main() -> None:
     p.add_argument("--messages", type=int, default=6)
     p.add_argument("--rate-hz", type=int, default=100)
     p.add_argument("--pycan-frames", type=int, default=200_000, help="subset for python-can + cantools")
+    p.add_argument("--repeat", type=int, default=5, help="runs of ours; the median is reported")
     p.add_argument("--keep", type=Path, default=None, help="directory to keep the generated logs in")
     a = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -177,6 +196,7 @@ def main() -> None:
         gen = generate(work, a.seconds, a.messages, a.rate_hz)
         print(f"generated {gen['frames']:,} frames ({a.messages} messages x {a.rate_hz} Hz x {a.seconds} s), "
               f"candump {gen['log_mb']:.0f} MB, in {time.perf_counter() - t:.1f} s")
+        print(f"machine: {cores()} usable cores ({os.cpu_count()} online)")
         import cantools
 
         from hil_ecu.logs.mapping import resolve_can
@@ -184,12 +204,14 @@ def main() -> None:
         needed = sorted({s.message.name for s in resolve_can(cantools.database.load_file(str(DBC)), {}, DBC.name)
                          .values()})
         base = {"log": gen["log"], "mf4": gen["mf4"], "frames": gen["frames"]}
-        ours = run_child("ours", base)
+        ours, times = run_repeated("ours", base, a.repeat)
         pycan = run_child("pycan", {**base, "subset": min(a.pycan_frames, gen["frames"])})
         full = run_child("asammdf", {**base, "dbc": str(DBC)})
         lean = run_child("asammdf", {**base, "dbc": str(reduced_dbc(work, needed))})
+    spread = ", ".join(f"{t:.3f}" for t in times)
     rows = [
-        ("hil_ecu (candump text -> 1 Hz profile)", ours, gen["frames"] / ours["seconds"], ""),
+        ("hil_ecu (candump text -> 1 Hz profile)", ours, gen["frames"] / ours["seconds"],
+         f"median of {len(times)} runs: {spread} s"),
         ("python-can LogReader + cantools decode", pycan, pycan["frames"] / pycan["seconds"],
          f"subset of {pycan['frames']:,} frames, extrapolated: {gen['frames'] / (pycan['frames'] / pycan['seconds']):.0f} s"),
         ("asammdf extract_bus_logging, full DBC", full, gen["frames"] / full["seconds"], f"{full['channels']} channels"),
@@ -200,7 +222,8 @@ def main() -> None:
     for name, r, fps, note in rows:
         seconds = gen["frames"] / fps
         print(f"{name:55s} {seconds:9.2f} {fps:14,.0f} {r['peak_rss_mb']:12.0f}  {note}")
-    print(f"ours: {ours['rows']} profile rows; decoded messages: {', '.join(needed)}")
+    print(f"ours: {ours['rows']} profile rows; decoded messages: {', '.join(needed)}; {cores()} cores")
+    print(f"ours_frames_per_s_median={gen['frames'] / ours['seconds']:.0f}")
     print(f"speedup_vs_asammdf_full_dbc={full['seconds'] / ours['seconds']:.2f}")
     print(f"speedup_vs_asammdf={lean['seconds'] / ours['seconds']:.2f}")
 

@@ -20,7 +20,9 @@ import numpy as np
 from hil_ecu.errors import LogFormatError
 from hil_ecu.logs.frames import CLASSIC_BYTES, FrameBatch
 
-DEFAULT_CHUNK_BYTES = 32 * 1024 * 1024
+#: Large enough that per-chunk Python overhead vanishes, small enough that a chunk's working set stays in
+#: cache: 4-8 MiB parse a one-hour log fastest on a 2-core Xeon with 4 MiB L2, 32 MiB is ~15 % slower.
+DEFAULT_CHUNK_BYTES = 8 * 1024 * 1024
 CAN_ERR_FLAG = 0x20000000
 CAN_EFF_MASK = 0x1FFFFFFF
 
@@ -50,6 +52,23 @@ class CandumpStats:
         if self.first_garbage_line is None or line_no < self.first_garbage_line:
             self.first_garbage_line = line_no
             self.first_garbage_text = text[:60]
+
+    def merge(self, later: CandumpStats) -> None:
+        """Add the counts of the lines that follow these ones (``later`` numbers its lines from 1)."""
+        if later.first_garbage_line is not None and self.first_garbage_line is None:
+            self.first_garbage_line = self.lines + later.first_garbage_line
+            self.first_garbage_text = later.first_garbage_text
+        self.lines += later.lines
+        self.frames += later.frames
+        self.remote += later.remote
+        self.skipped += later.skipped
+        self.error_frames += later.error_frames
+        self.garbage += later.garbage
+
+    def strict_error(self, name: str) -> LogFormatError:
+        """What ``strict`` raises for the first garbage line."""
+        return LogFormatError(f"{name}: line {self.first_garbage_line}: not a candump frame: "
+                              f"{self.first_garbage_text!r}")
 
 
 @dataclass(frozen=True)
@@ -229,19 +248,21 @@ def _digit_groups(start: int, end: int) -> list[tuple[int, int, int]]:
 
 
 def _parse_rows(
-    buf: np.ndarray, base: int, n: int, lay: _Layout, sample: bytes, wanted: np.ndarray | None = None
+    buf: np.ndarray, base: int, n: int, lay: _Layout, sample: bytes, wanted: np.ndarray | None = None,
+    separators_checked: bool = False,
 ) -> tuple[FrameBatch, np.ndarray, np.ndarray]:
     """Parse ``n`` lines of layout ``lay`` stored every ``lay.length`` bytes from ``base`` in ``buf``.
 
     ``buf`` must hold at least 8 readable bytes past the last line. Separators and identifiers are checked
     on every row; timestamps and payloads are parsed only for rows whose identifier is in ``wanted``
-    (all rows when ``None``), since only those frames feed the decoder. Returns the frames, a per-row
+    (all rows when ``None``), since only those frames feed the decoder; the rows of wanted frames are
+    copied together and parsed without checking their separators again. Returns the frames, a per-row
     "not garbage" mask and the row index of each returned frame.
     """
     if n == 0:
         return FrameBatch.empty(), np.zeros(0, bool), np.zeros(0, np.int64)
     w = _Words(buf, base, n, lay.length)
-    for col, mask, value in _separator_checks(lay, sample):
+    for col, mask, value in [] if separators_checked else _separator_checks(lay, sample):
         w.expect(col, mask, value)
     id_len = lay.id_end - lay.id_start
     extended = id_len == 8
@@ -254,7 +275,7 @@ def _parse_rows(
             sel = np.flatnonzero(take)
             compact = np.zeros(sel.size * lay.length + 8, dtype=np.uint8)
             compact[: sel.size * lay.length] = rows[sel].reshape(-1)
-            batch, ok_sel, taken = _parse_rows(compact, 0, sel.size, lay, sample)
+            batch, ok_sel, taken = _parse_rows(compact, 0, sel.size, lay, sample, separators_checked=True)
             ok[sel] = ok_sel
             return (batch if taken.size == sel.size else batch.select(taken)), ok, sel[taken]
     ident = w.hex(lay.id_start, id_len, np.empty(n, _U), high=True).astype(np.uint32).byteswap()
@@ -458,25 +479,33 @@ def read_candump(
     stats: CandumpStats | None = None,
     progress: Callable[[int], None] | None = None,
     wanted_ids: Iterable[int] | None = None,
+    byte_range: tuple[int, int] | None = None,
 ) -> Iterator[FrameBatch]:
     """Yield one ``FrameBatch`` per chunk of ``path``; memory stays in the order of ``chunk_bytes``.
 
     With ``wanted_ids`` only frames of those identifiers are returned (the others are checked for
-    well-formedness, counted in ``stats.skipped`` and dropped).
+    well-formedness, counted in ``stats.skipped`` and dropped). ``byte_range`` = (start, stop) reads only
+    the lines that start in it (``start`` must be a line start, see ``parallel.line_ranges``); line
+    numbers in ``stats`` then count from ``start``, and ``CandumpStats.merge`` puts ranges back together.
     """
     stats = stats if stats is not None else CandumpStats()
     wanted = None if wanted_ids is None else np.unique(np.fromiter(wanted_ids, dtype=np.uint32))
     parser = _ChunkParser(stats, wanted)
     name = Path(path).name
+    start, stop = byte_range if byte_range is not None else (0, None)
     line_no = 1
     pad = 8
     buf = bytearray(chunk_bytes + pad)
     held = 0
     with open(path, "rb") as f:
+        f.seek(start)
+        left = -1 if stop is None else stop - start
         while True:
             if held == len(buf) - pad:
                 buf.extend(bytes(len(buf)))
-            got = f.readinto(memoryview(buf)[held : len(buf) - pad])
+            room = len(buf) - pad - held
+            got = f.readinto(memoryview(buf)[held : held + (room if left < 0 else min(room, left))])
+            left -= got if left >= 0 else 0
             eof = got == 0
             size = held + got
             if eof:
@@ -496,9 +525,7 @@ def read_candump(
             batch = parser.parse(arr, cut, line_no)
             del arr
             if strict and stats.garbage > before:
-                raise LogFormatError(
-                    f"{name}: line {stats.first_garbage_line}: not a candump frame: {stats.first_garbage_text!r}"
-                )
+                raise stats.strict_error(name)
             line_no = stats.lines + 1
             stats.frames += len(batch)
             if progress is not None:

@@ -16,13 +16,18 @@ import numpy as np
 import pandas as pd
 
 from hil_ecu.errors import DbcError, HilEcuError, LogFormatError
+from hil_ecu.logs.candump import CandumpStats
 from hil_ecu.logs.fastdecode import MessageDecoder
 from hil_ecu.logs.formats import CAN, LogFormat, ReadReport, read_can, sniff
 from hil_ecu.logs.mapping import ALIASES, GRADE, REQUIRED, RPM, SPEED, TORQUE, CanSource, resolve_can, resolve_vcds
+from hil_ecu.logs.parallel import SharedProgress, can_fork, line_ranges, map_forked, usable_cores
 from hil_ecu.logs.profile import POWER, PeriodAccumulator, power_kw, to_frame
 from hil_ecu.logs.vcds import read_vcds
 
 DEFAULT_DBC = Path("dbc/series_hybrid.dbc")
+#: Below this a log converts in a few tens of milliseconds and forking would not pay.
+PARALLEL_MIN_BYTES = 16 * 1024 * 1024
+_PROBE_BYTES = 64 * 1024
 _LABELS = {SPEED: "vehicle speed (km/h)", RPM: "engine speed (rpm, /min)", TORQUE: "engine torque (Nm)"}
 
 
@@ -35,6 +40,8 @@ class ConvertOptions:
     allow_missing: bool = False
     max_gap_s: float = 5.0
     chunk_bytes: int | None = None
+    #: processes converting a candump log side by side; ``None``: one per core for logs of 16 MiB or more
+    workers: int | None = None
     progress: Callable[[str, int], Callable[[int], None] | None] | None = None
 
 
@@ -105,43 +112,45 @@ class _Converter:
         dbc_name = Path(self.opts.dbc or DEFAULT_DBC).name
         sources = resolve_can(db, self.opts.signals, dbc_name)
         _missing(set(sources), self.opts.allow_missing, dbc_name, "signal in the DBC")
-        by_message: dict[int, list[CanSource]] = {}
-        for src in sources.values():
-            by_message.setdefault(src.message.frame_id, []).append(src)
-        decoders = {mid: MessageDecoder(srcs[0].message, sorted({s.signal.name for s in srcs}))
-                    for mid, srcs in by_message.items()}
-        seen = dict.fromkeys(by_message, 0)
-        usable = dict.fromkeys(by_message, 0)
-        report = ReadReport()
-        offset = self.offset_s
-        t0: float | None = None
-        last_rpm: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
+        plan = _CanPlan(sources)
+        ranges = self._ranges(path, fmt, plan)
+        t0 = _first_timestamp(path, fmt, plan) if len(ranges) > 1 else None
+        if t0 is None:
+            ranges = [None]
         progress = self.opts.progress(path.name, path.stat().st_size) if self.opts.progress else None
-        for batch in read_can(path, fmt, strict=self.opts.strict, report=report, wanted_ids=set(by_message),
-                              chunk_bytes=self.opts.chunk_bytes, progress=progress):
-            if t0 is None:
-                t0 = float(batch.timestamp_s[0])
-            for mid, srcs in by_message.items():
-                rows = np.flatnonzero(batch.arbitration_id == mid)
-                if rows.size == 0:
-                    continue
-                seen[mid] += rows.size
-                decoded = decoders[mid].decode(batch.data[rows], batch.dlc[rows])
-                times = batch.timestamp_s[rows] - t0 + offset
-                values = {}
-                for src in srcs:
-                    got = decoded[src.signal.name]
-                    usable[mid] += int(got.valid.sum())
-                    values[src.column] = got.as_float() * src.factor
-                    self.acc.add(src.column, times, values[src.column])
-                if RPM in values and TORQUE in values:
-                    self.acc.add(POWER, times, power_kw(values[TORQUE], values[RPM]))
-                elif RPM in values:
-                    last_rpm = (times, values[RPM])
-                elif TORQUE in values and RPM in sources:
-                    self.acc.add(POWER, times, power_kw(values[TORQUE], _hold(last_rpm, times)))
+        shared = SharedProgress(len(ranges), progress)
+        scans = [_RangeScan(path, fmt, plan, self.opts, self.acc.period_s, self.offset_s, t0, r, shared.hook(k))
+                 for k, r in enumerate(ranges)]
+        results = map_forked(_RangeScan.run, scans)
+        shared.finish()
+        report = ReadReport(candump=CandumpStats() if fmt.name == "candump" else None)
+        seen = dict.fromkeys(plan.by_message, 0)
+        usable = dict.fromkeys(plan.by_message, 0)
+        for result in results:
+            self.acc.merge(result.acc)
+            report.frames += result.report.frames
+            if report.candump is not None and result.report.candump is not None:
+                report.candump.merge(result.report.candump)
+            for mid in plan.by_message:
+                seen[mid] += result.seen[mid]
+                usable[mid] += result.usable[mid]
+        if self.opts.strict and report.candump is not None and report.candump.garbage:
+            raise report.candump.strict_error(path.name)
         self.frames += report.frames
-        self._check_ids(path, fmt, db, dbc_name, by_message, seen, usable, report)
+        self._check_ids(path, fmt, db, dbc_name, plan.by_message, seen, usable, report)
+
+    def _ranges(self, path: Path, fmt: LogFormat, plan: _CanPlan) -> list[tuple[int, int] | None]:
+        """Byte ranges to convert side by side: one per core for a large candump log, else the whole file.
+
+        Power from torque and speed of different messages holds the last speed across frames, which a
+        range starting mid-file does not know, so such mappings are read in one piece.
+        """
+        workers = self.opts.workers
+        if workers is None:
+            workers = usable_cores() if path.stat().st_size >= PARALLEL_MIN_BYTES else 1
+        if workers < 2 or fmt.name != "candump" or plan.holds_rpm or not can_fork():
+            return [None]
+        return list(line_ranges(path, workers))
 
     def _check_ids(self, path, fmt, db, dbc_name, by_message, seen, usable, report) -> None:
         stats = report.candump
@@ -164,6 +173,91 @@ class _Converter:
             m = by_message[short[0]][0].message
             raise DbcError(f"{path.name}: no frame of {m.name} (0x{m.frame_id:X}) is long enough "
                            f"({m.length} bytes in {dbc_name}) or selects the mapped multiplexed signals")
+
+
+class _CanPlan:
+    """Which messages to decode for which profile columns, and their decoders (built once per file)."""
+
+    def __init__(self, sources: dict[str, CanSource]) -> None:
+        self.sources = sources
+        self.by_message: dict[int, list[CanSource]] = {}
+        for src in sources.values():
+            self.by_message.setdefault(src.message.frame_id, []).append(src)
+        self.decoders = {mid: MessageDecoder(srcs[0].message, sorted({s.signal.name for s in srcs}))
+                         for mid, srcs in self.by_message.items()}
+        self.holds_rpm = RPM in sources and TORQUE in sources and \
+            sources[RPM].message.frame_id != sources[TORQUE].message.frame_id
+
+
+@dataclass
+class _RangeResult:
+    """What one range contributes: per-period sums and counts, frames seen and usable per message."""
+
+    acc: PeriodAccumulator
+    report: ReadReport
+    seen: dict[int, int]
+    usable: dict[int, int]
+
+
+@dataclass
+class _RangeScan:
+    """Decodes one byte range of a CAN log (``None``: all of it) into per-period sums.
+
+    Times are seconds from ``t0``, the first decoded frame of the file (found by the first batch when
+    ``None``), plus ``offset_s`` where the file starts in the profile.
+    """
+
+    path: Path
+    fmt: LogFormat
+    plan: _CanPlan
+    opts: ConvertOptions
+    period_s: float
+    offset_s: float
+    t0: float | None
+    byte_range: tuple[int, int] | None
+    progress: Callable[[int], None] | None
+
+    def run(self) -> _RangeResult:
+        plan = self.plan
+        acc = PeriodAccumulator(self.period_s)
+        result = _RangeResult(acc, ReadReport(), dict.fromkeys(plan.by_message, 0), dict.fromkeys(plan.by_message, 0))
+        t0 = self.t0
+        last_rpm: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
+        strict = self.opts.strict and self.byte_range is None
+        for batch in read_can(self.path, self.fmt, strict=strict, report=result.report,
+                              wanted_ids=set(plan.by_message), chunk_bytes=self.opts.chunk_bytes,
+                              progress=self.progress, byte_range=self.byte_range):
+            if t0 is None:
+                t0 = float(batch.timestamp_s[0])
+            for mid, srcs in plan.by_message.items():
+                rows = np.flatnonzero(batch.arbitration_id == mid)
+                if rows.size == 0:
+                    continue
+                result.seen[mid] += rows.size
+                decoded = plan.decoders[mid].decode(batch.data[rows], batch.dlc[rows])
+                times = batch.timestamp_s[rows] - t0 + self.offset_s
+                values = {}
+                for src in srcs:
+                    got = decoded[src.signal.name]
+                    result.usable[mid] += int(got.valid.sum())
+                    values[src.column] = got.as_float() * src.factor
+                if RPM in values and TORQUE in values:
+                    values[POWER] = power_kw(values[TORQUE], values[RPM])
+                elif RPM in values:
+                    last_rpm = (times, values[RPM])
+                elif TORQUE in values and RPM in plan.sources:
+                    values[POWER] = power_kw(values[TORQUE], _hold(last_rpm, times))
+                acc.add_columns(times, values)
+        return result
+
+
+def _first_timestamp(path: Path, fmt: LogFormat, plan: _CanPlan) -> float | None:
+    """Time of the file's first frame of a decoded message, the zero of every range's times."""
+    try:
+        batch = next(read_can(path, fmt, wanted_ids=set(plan.by_message), chunk_bytes=_PROBE_BYTES), None)
+    except HilEcuError:
+        return None
+    return None if batch is None else float(batch.timestamp_s[0])
 
 
 def _hold(last: tuple[np.ndarray, np.ndarray], times: np.ndarray) -> np.ndarray:

@@ -137,18 +137,23 @@ def read_can(
     wanted_ids: set[int] | None = None,
     chunk_bytes: int | None = None,
     progress: Callable[[int], None] | None = None,
+    byte_range: tuple[int, int] | None = None,
 ) -> Iterator[FrameBatch]:
-    """Frames of a CAN log as batches; corrupt input raises ``LogFormatError`` naming file and position."""
+    """Frames of a CAN log as batches; corrupt input raises ``LogFormatError`` naming file and position.
+
+    ``byte_range`` reads part of a candump log (see ``read_candump``); binary formats are read whole.
+    """
     report = report if report is not None else ReadReport()
     name = Path(path).name
     if fmt.name == "candump":
         report.candump = CandumpStats()
         kwargs = {"chunk_bytes": chunk_bytes} if chunk_bytes else {}
-        yield from read_candump(
-            path, strict=strict, stats=report.candump, progress=progress, wanted_ids=wanted_ids, **kwargs
-        )
+        yield from read_candump(path, strict=strict, stats=report.candump, progress=progress,
+                                wanted_ids=wanted_ids, byte_range=byte_range, **kwargs)
         report.frames = report.candump.frames
         return
+    if byte_range is not None:
+        raise ValueError(f"{fmt.name} logs are read whole, not by byte range")
     assert fmt.reader is not None
     try:
         reader = fmt.reader(str(path))

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from hil_ecu.errors import LogFormatError
-from hil_ecu.logs.mapping import GRADE, RPM, SPEED, TORQUE
+from hil_ecu.logs.mapping import FUEL, GRADE, RPM, SPEED, TORQUE
 
 POWER = "power_kw"
 DISTANCE = "distance_km"
@@ -34,31 +34,57 @@ class PeriodAccumulator:
         self.end_s = 0.0
 
     def add(self, column: str, time_s: np.ndarray, values: np.ndarray) -> None:
-        keep = np.isfinite(values) & np.isfinite(time_s)
-        if not bool(keep.all()):
-            time_s, values = time_s[keep], values[keep]
+        self.add_columns(time_s, {column: values})
+
+    def add_columns(self, time_s: np.ndarray, columns: dict[str, np.ndarray]) -> None:
+        """Samples of several columns taken at the same ``time_s``; non-finite samples are left out.
+
+        The period of each sample and the counts per period are computed once for all columns that
+        have no missing samples, which is the common case (all signals of one message).
+        """
+        finite_t = np.isfinite(time_s)
+        all_t = bool(finite_t.all())
+        shared: tuple[np.ndarray, np.ndarray] | None = None
+        for column, values in columns.items():
+            keep = np.isfinite(values)
+            if all_t and bool(keep.all()):
+                if shared is None:
+                    shared = self._binned(time_s)
+                bins, counts = shared
+            else:
+                keep &= finite_t
+                values = values[keep]
+                bins, counts = self._binned(time_s[keep])
+            self._accumulate(column, bins, counts, np.bincount(bins, weights=values, minlength=counts.size))
+
+    def _binned(self, time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Period index of each sample and the number of samples per period."""
         if time_s.size == 0:
-            self.sums.setdefault(column, np.zeros(0))
-            self.counts.setdefault(column, np.zeros(0))
-            return
+            return np.zeros(0, np.int64), np.zeros(0)
         bins = np.floor(time_s / self.period_s).astype(np.int64)
         if int(bins.min()) < 0:
             if int(bins.min()) < -1:
                 raise LogFormatError(f"timestamps run backwards by {-float(time_s.min()):.3f} s")
             np.maximum(bins, 0, out=bins)
-        size = int(bins.max()) + 1
         self.end_s = max(self.end_s, float(time_s.max()))
-        sums = np.bincount(bins, weights=values, minlength=size)
-        counts = np.bincount(bins, minlength=size).astype(np.float64)
+        return bins, np.bincount(bins).astype(np.float64)
+
+    def _accumulate(self, column: str, bins: np.ndarray, counts: np.ndarray, sums: np.ndarray) -> None:
         for store, new in ((self.sums, sums), (self.counts, counts)):
             old = store.get(column)
             if old is None:
-                store[column] = new
+                store[column] = new.copy() if new is counts else new
             else:
                 if old.size < new.size:
                     old = np.pad(old, (0, new.size - old.size))
                 old[: new.size] += new
                 store[column] = old
+
+    def merge(self, other: PeriodAccumulator) -> None:
+        """Add the sums and counts of ``other`` (same period, same time base), e.g. from another range."""
+        for column in other.counts:
+            self._accumulate(column, np.zeros(0, np.int64), other.counts[column], other.sums[column])
+        self.end_s = max(self.end_s, other.end_s)
 
     @property
     def periods(self) -> int:
@@ -92,7 +118,7 @@ def to_frame(acc: PeriodAccumulator, columns: list[str], max_gap_s: float) -> pd
         table[column] = fill_short_gaps(acc.means(column, periods), max_gap)
     speed = table[SPEED]
     table[DISTANCE] = np.cumsum(np.where(np.isfinite(speed), speed, 0.0)) * acc.period_s / 3600.0
-    for column in columns:
+    for column in [*columns, *(c for c in (FUEL,) if c in acc.counts and c not in columns)]:
         if column not in table:
             table[column] = fill_short_gaps(acc.means(column, periods), max_gap)
     order = ["time_s", SPEED, RPM, TORQUE, POWER, DISTANCE] + ([GRADE] if GRADE in table else [])
