@@ -123,7 +123,7 @@ def sized_config(config: PowertrainConfig, s: SizingResult) -> PowertrainConfig:
         torque_curve=tuple((r, t * scale) for r, t in config.ice.torque_curve),
     )
     return dataclasses.replace(
-        config, ice=ice,
+        config, ice=ice, powertrain="series-hybrid",
         eg=dataclasses.replace(config.eg, nominal_power_kw=s.eg_nominal_kw),
         tem=dataclasses.replace(config.tem, nominal_power_kw=s.tem_nominal_kw, peak_power_kw=s.tem_peak_kw),
         battery=dataclasses.replace(config.battery, capacity_ah=s.hvb_ah),
@@ -132,7 +132,7 @@ def sized_config(config: PowertrainConfig, s: SizingResult) -> PowertrainConfig:
 
 def config_to_toml(config: PowertrainConfig) -> str:
     """Write a configuration back as the TOML ``--vehicle`` reads."""
-    lines = [f'name = "{config.name}"']
+    lines = [f'name = "{config.name}"', f'powertrain = "{config.powertrain}"']
     for section in ("vehicle", "conventional", "ice", "eg", "tem", "battery", "driver", "fuel"):
         lines.append(f"\n[{section}]")
         for key, value in asdict(getattr(config, section)).items():

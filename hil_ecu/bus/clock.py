@@ -59,21 +59,35 @@ class JitterStats:
 
 class WallClock:
     """Real time from ``time.perf_counter``; ticks are absolute deadlines from the start, so late ticks
-    are not carried into the next ones. Sleeps coarsely, then spins the last ``spin_s`` for precision."""
+    are not carried into the next ones. Sleeps coarsely, then spins the last ``spin_s`` for precision.
+
+    ``time_scale`` K runs simulated time K times faster than real time while the loop keeps its wall
+    period ``tick_s``: each wall tick runs the K scheduler ticks (of ``tick_s`` simulated each) that fall
+    into it back to back, so the EMS task still wakes every ``tick_s`` of wall time and a tester can
+    capture a long trace in a fraction of its duration. Tick ``n`` is due at wall ``floor(n / K) * tick_s``;
+    only the first tick of each wall period waits, and only those enter the jitter/overrun statistics,
+    which therefore stay in wall time. K < 1 slows the rig down (one scheduler tick per 1/K wall ticks).
+    """
 
     kind = "wall"
 
     def __init__(self, tick_s: float, spin_s: float = 0.0005, timer: Callable[[], float] = time.perf_counter,
-                 sleep: Callable[[float], None] = time.sleep, start_at_unix: float | None = None) -> None:
+                 sleep: Callable[[float], None] = time.sleep, start_at_unix: float | None = None,
+                 time_scale: float = 1.0) -> None:
+        if not (time_scale > 0 and math.isfinite(time_scale)):
+            raise ValueError(f"time scale must be positive, got {time_scale}")
         self.tick_s = tick_s
+        self.time_scale = time_scale
         self.start_at_unix = start_at_unix
         self.spin_s = spin_s
         self._timer = timer
         self._sleep = sleep
         self._t0: float | None = None
         self.tick = 0
-        self.stats = JitterStats(tick_s)
+        self.stats = JitterStats(tick_s / min(time_scale, 1.0))
         self._last_start: float | None = None
+        self._last_wall_tick = -1
+        self.wall_ticks = 0
 
     def start(self) -> None:
         """Tick 0 is now, or at ``start_at_unix`` (the shared t=0 of a split rig)."""
@@ -89,12 +103,27 @@ class WallClock:
     def elapsed_s(self) -> float:
         return 0.0 if self._t0 is None else self._timer() - self._t0
 
+    def wall_tick_of(self, tick: int) -> int:
+        """The wall period scheduler tick ``tick`` falls into (``tick`` itself at time scale 1)."""
+        if self.time_scale == 1.0:
+            return tick
+        return int(math.floor(tick / self.time_scale + 1e-9))
+
     def wait_for_tick(self, tick: int) -> None:
-        """Block until ``tick``'s deadline; records lateness and period of the tick that starts now."""
+        """Block until ``tick``'s deadline; records lateness and period of the tick that starts now.
+
+        A tick in the same wall period as the previous one (time scale > 1) runs at once, unmeasured.
+        """
         if self._t0 is None:
             self.start()
         assert self._t0 is not None
-        deadline = self._t0 + tick * self.tick_s
+        wall_tick = self.wall_tick_of(tick)
+        if wall_tick == self._last_wall_tick:
+            self.tick = tick
+            return
+        self._last_wall_tick = wall_tick
+        self.wall_ticks += 1
+        deadline = self._t0 + wall_tick * self.tick_s
         now = self._timer()
         if self._last_start is not None and now > deadline + 1e-9:
             self.stats.overruns += 1  # previous tick's work ran past this deadline

@@ -1,4 +1,10 @@
-"""``hil-ecu run``: every node of the powertrain in one process on a python-can bus, a summary at the end."""
+"""``hil-ecu run``: every node of the powertrain in one process on a python-can bus, a summary at the end.
+
+With the ECM node in the process the rig also hosts the diagnostics servers (ECM/EMS/BMS/TEM, UDS and OBD)
+on the same channel, fed by the running plant; they are meant for ``--clock wall`` (``--time-scale K`` to
+go K times faster), since a tester cannot keep up with the simulated clock. ``--capture`` runs a VCDS-style
+tester in this process, as python-can's virtual bus connects only parties inside one process.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +13,7 @@ import json
 import sys
 
 from hil_ecu.bus.factory import add_bus_arguments
+from hil_ecu.commands._common import positive_float
 
 
 def add_rig_arguments(p: argparse.ArgumentParser, clock_default: str = "simulated") -> None:
@@ -28,6 +35,17 @@ def add_rig_arguments(p: argparse.ArgumentParser, clock_default: str = "simulate
     p.add_argument("--dbc", default=None, help="DBC file (default: dbc/series_hybrid.dbc)")
     p.add_argument("--start-at", type=float, default=None,
                    help="wall clock only: start tick 0 at this UNIX time, so processes of a split rig share t=0")
+    p.add_argument("--time-scale", type=positive_float, default=1.0, metavar="K",
+                   help="wall clock: run simulated time K times faster than real time; the EMS task keeps its "
+                        "wall rate, each wall tick advancing K ticks of simulated time (default 1)")
+    p.add_argument("--no-diag", dest="diag", action="store_false",
+                   help="do not host the ECM/EMS/BMS/TEM diagnostics servers (hosted with the ECM by default; "
+                        "a tester keeps up with --clock wall)")
+    p.add_argument("--capture", default=None, metavar="BLOCK[,BLOCK]",
+                   help="in-process tester: poll these measuring blocks over UDS into a VCDS CSV (--capture-out)")
+    p.add_argument("--capture-out", default=None, metavar="logs/NAME.csv", help="the VCDS CSV --capture writes")
+    p.add_argument("--capture-rate-hz", type=positive_float, default=1.0,
+                   help="capture rows per second of simulated time (default 1)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_bus_arguments(p)
 
@@ -47,6 +65,9 @@ def options_from_args(args: argparse.Namespace, nodes: list[str] | None = None, 
         bitrate=args.bitrate, clock=args.clock, rate_hz=args.rate_hz, plant_dt_s=args.plant_dt_s,
         duration_s=args.duration_s, log=args.log, faults=list(args.fault), nodes=nodes, dbc=args.dbc,
         run_forever=run_forever, start_at=args.start_at, arm_on_first_frame=nodes is not None,
+        diag=args.diag, time_scale=args.time_scale,
+        capture_blocks=[b for b in (args.capture or "").split(",") if b.strip()], capture_out=args.capture_out,
+        capture_rate_hz=args.capture_rate_hz,
     )
 
 

@@ -65,6 +65,13 @@ def by_request_id(arbitration_id: int) -> EcuAddress | None:
     return None
 
 
+def is_diagnostic_id(arbitration_id: int, addressing: Addressing = "11bit") -> bool:
+    """A tester request or ECU answer in one addressing: 11-bit 0x7DF/0x7E0-0x7EF, 29-bit 0x18DA/0x18DB."""
+    if addressing == "11bit":
+        return arbitration_id == FUNCTIONAL_ID_11BIT or 0x7E0 <= arbitration_id <= 0x7EF
+    return arbitration_id >> 16 in (0x18DA, 0x18DB)
+
+
 def isotp_address(entry: EcuAddress, addressing: Addressing = "11bit", *, server: bool = True):
     """The can-isotp ``Address`` of the server side (``server=True``) or of a tester talking to it."""
     import isotp

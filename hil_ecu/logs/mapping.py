@@ -2,6 +2,7 @@
 
 CAN logs map DBC ``Message.Signal`` names (a default table for the project DBC, a fallback by message
 role and unit, or ``--signals``); VCDS logs map by field description and unit, in English and German.
+Besides speed, engine speed and torque, the fuel rate (l/h) goes to ``fuel_lph`` where the log has one.
 """
 
 from __future__ import annotations
@@ -13,9 +14,12 @@ from dataclasses import dataclass
 from hil_ecu.errors import DbcError, HilEcuError
 from hil_ecu.logs.vcds import VcdsField
 
-SPEED, RPM, TORQUE, GRADE = "speed_kmh", "engine_rpm", "torque_nm", "grade_deg"
-ALIASES = {"speed": SPEED, "rpm": RPM, "torque": TORQUE, "grade": GRADE,
-           SPEED: SPEED, RPM: RPM, TORQUE: TORQUE, GRADE: GRADE}
+SPEED, RPM, TORQUE, GRADE, FUEL = "speed_kmh", "engine_rpm", "torque_nm", "grade_deg", "fuel_lph"
+ALIASES = {"speed": SPEED, "rpm": RPM, "torque": TORQUE, "grade": GRADE, "fuel": FUEL,
+           SPEED: SPEED, RPM: RPM, TORQUE: TORQUE, GRADE: GRADE, FUEL: FUEL}
+#: Optional columns a profile carries when the log has them (the analysis uses ``fuel_lph`` for the
+#: measured car's fuel instead of a fuel model).
+OPTIONAL = (GRADE, FUEL)
 REQUIRED = (SPEED, RPM, TORQUE)
 
 #: Unit of the source -> factor to the profile column's unit (lower-cased, spaces removed).
@@ -24,6 +28,7 @@ UNITS: dict[str, dict[str, float]] = {
     RPM: {"rpm": 1.0, "/min": 1.0, "1/min": 1.0, "u/min": 1.0, "min-1": 1.0, "rad/s": 60.0 / (2 * math.pi)},
     TORQUE: {"nm": 1.0, "n·m": 1.0, "n.m": 1.0, "knm": 1000.0},
     GRADE: {"deg": 1.0, "°": 1.0, "degree": 1.0, "rad": 180.0 / math.pi},
+    FUEL: {"l/h": 1.0, "lph": 1.0, "l/hr": 1.0, "ml/s": 3.6, "ml/h": 0.001},
 }
 
 #: Default CAN mapping: first entry present in the DBC wins (``dbc/series_hybrid.dbc`` names first:
@@ -33,6 +38,7 @@ DEFAULT_CAN_SIGNALS: dict[str, tuple[str, ...]] = {
     TORQUE: ("ECM_Engine.EngineTorque", "ECM_Status.EngineTorque", "ECM_Status.Engine_Torque", "ECM_Status.EngTorque"),
     SPEED: ("VEH_Status.VehicleSpeed", "VCU_Vehicle.VehicleSpeed", "Vehicle.VehicleSpeed", "VCU_Vehicle.Vehicle_Speed", "VCU_Status.VehicleSpeed"),
     GRADE: ("VEH_Road.RoadGrade", "VCU_Vehicle.RoadGrade", "Vehicle.RoadGrade", "VCU_Vehicle.Grade"),
+    FUEL: ("ECM_Engine2.FuelRate", "ECM_Status.FuelRate", "ECM_Engine.FuelRate", "ECM_Fuel.FuelRate"),
 }
 #: Fallback when none of the names above exist: a message whose name contains a role word and a signal in the unit.
 _ROLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
@@ -40,6 +46,7 @@ _ROLES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     TORQUE: (("ecm", "engine", "ice"), ("torque",)),
     SPEED: (("veh", "vcu", "abs", "esp"), ("speed",)),
     GRADE: (("veh", "vcu"), ("grade", "slope", "incline")),
+    FUEL: (("ecm", "engine", "ice"), ("fuelrate", "fuel_rate", "fuelconsumption")),
 }
 
 #: VCDS descriptions per column, best first; excluded words mark set-points rather than measurements.
@@ -48,6 +55,7 @@ VCDS_NAMES: dict[str, tuple[str, ...]] = {
     TORQUE: ("engine torque", "motordrehmoment", "engine torque actual", "drehmoment", "torque", "istmoment"),
     SPEED: ("vehicle speed", "fahrzeuggeschwindigkeit", "vehicle speed actual", "geschwindigkeit", "speed"),
     GRADE: ("road grade", "gradient", "steigung", "inclination"),
+    FUEL: ("fuel consumption", "kraftstoffverbrauch", "fuel rate", "fuel consumption actual"),
 }
 _NOT_MEASURED = ("specified", "target", "desired", "requested", "limit", "max", "min", "soll", "filtered", "setpoint")
 
@@ -94,7 +102,7 @@ def resolve_can(db, explicit: dict[str, str], dbc_name: str) -> dict[str, CanSou
         if found is None:
             raise DbcError(f"{dbc_name}: no signal {ref!r} (give MESSAGE.SIGNAL) for {column}")
         sources[column] = _source(column, *found, dbc_name)
-    for column in (RPM, TORQUE, SPEED, GRADE):
+    for column in (RPM, TORQUE, SPEED, GRADE, FUEL):
         if column in sources:
             continue
         found = next((f for f in (_lookup(db, r) for r in DEFAULT_CAN_SIGNALS[column]) if f), None)

@@ -155,11 +155,12 @@ class EcmNode(Node):
 
     def dtcs(self) -> Sequence[Any]:
         from hil_ecu.diag.source import Dtc
+        from hil_ecu.nodes.faults import dtc_ecu
 
         if self.dtc_provider is not None:
             return tuple(self.dtc_provider())
         with self._lock:
-            return tuple(Dtc(number=n) for n in self._dtc_numbers)
+            return tuple(Dtc(number=n, ecu=dtc_ecu(n)) for n in self._dtc_numbers)
 
     def clear_dtcs(self) -> None:
         with self._lock:

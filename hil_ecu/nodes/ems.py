@@ -74,6 +74,7 @@ class EmsNode(Node):
         for name in MONITORED:
             self.subscribe(name)
         self.records: list[FaultRecord] = []
+        self._cleared = 0  # records before this index were cleared by a tester (still in the run summary)
         self._open: dict[str, FaultRecord] = {}
         self._timed_out: dict[str, set[str]] = {}
         self.cmd = EmsOutputs(IceMode.OFF, 0.0, "init")
@@ -112,6 +113,18 @@ class EmsNode(Node):
             self._record("EG:derate", DERATE_DTC[0], FTB_PERFORMANCE, DERATE_DTC[1], "EG_Limits", now_s)
         elif not derated and "EG:derate" in self._open:
             self._open.pop("EG:derate").recovered_s = now_s
+
+    def fault_memory(self) -> list[FaultRecord]:
+        """What a tester reads: records since the last clear, plus faults still active (they re-qualify at once).
+
+        Safe to call from a diagnostics thread: it only copies the list the rig thread appends to.
+        """
+        records, cleared = list(self.records), self._cleared
+        return [r for i, r in enumerate(records) if i >= cleared or r.active]
+
+    def clear_fault_memory(self) -> None:
+        """UDS 0x14 / OBD mode 04: an atomic index update, so the rig thread never sees a half-cleared list."""
+        self._cleared = len(self.records)
 
     def active_dtc(self) -> int:
         return self.records[-1].dtc if self._open and self.records else 0

@@ -94,3 +94,24 @@ def dtc_number(code: str, ftb: int) -> int:
 
 def describe_dtc(code: str, ftb: int, text: str) -> str:
     return f"{code}-{ftb:02X} {text}: {FTB_TEXT.get(ftb, 'failure')}"
+
+
+#: Which diagnosable ECU's fault memory holds a fault about a node: the faulty part's own ECU where it has a
+#: diagnostics server (the genset's ICE is the ECM's), else the EMS that detected it.
+DTC_ECU = {"ECM": "ecm", "EG": "ecm", "BMS": "bms", "TEM": "tem", "VEH": "ems", "EMS": "ems"}
+
+
+def dtc_node(number: int) -> str | None:
+    """The node a rig DTC is about, from its 3-byte number (the J2012 base code), ``None`` if not a rig code."""
+    base = number >> 8
+    for node, (code, _text) in NODE_DTC.items():
+        if dtc_number(code, 0) >> 8 == base:
+            return node
+    if dtc_number(DERATE_DTC[0], 0) >> 8 == base:
+        return "EG"
+    return None
+
+
+def dtc_ecu(number: int) -> str:
+    """The diagnosable ECU (``hil_ecu.diag.addresses`` name) that reports a rig DTC."""
+    return DTC_ECU.get(dtc_node(number) or "", "ems")

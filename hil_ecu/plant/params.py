@@ -165,7 +165,11 @@ class PowertrainConfig:
     driver: DriverParams = field(default_factory=DriverParams)
     fuel: FuelParams = field(default_factory=FuelParams)
     name: str = "golf-gtd-series-hybrid"
+    #: which car the rig builds from this file (``run --vehicle FILE.toml``): a top-level TOML key, not the name
+    powertrain: str = "series-hybrid"
 
+
+POWERTRAINS = ("series-hybrid", "conventional")
 
 EFFICIENCY_PRESETS: dict[str, dict[str, float]] = {
     # Section IV: "90 % for the TEM and 80 % for the EG"; with inverters "80 %" and "70 %".
@@ -229,6 +233,8 @@ def validate(config: PowertrainConfig) -> PowertrainConfig:
         raise ConfigError("[tem] peak_power_kw must be at least nominal_power_kw")
     if len(config.conventional.gear_ratios) != len(config.conventional.final_drive):
         raise ConfigError("[conventional] gear_ratios and final_drive need the same length")
+    if config.powertrain not in POWERTRAINS:
+        raise ConfigError(f"powertrain must be one of {', '.join(POWERTRAINS)}, got {config.powertrain!r}")
     if config.fuel.model not in ("paper", "bsfc"):
         raise ConfigError(f"[fuel] model must be 'paper' or 'bsfc', got {config.fuel.model!r}")
     return config
@@ -249,6 +255,9 @@ def load_config(path: str | Path | None = None, efficiency_preset: str | None = 
         for key, table in data.items():
             if key == "name":
                 changes["name"] = str(table)
+                continue
+            if key == "powertrain":
+                changes["powertrain"] = str(table)
                 continue
             if key == "efficiency_preset":
                 efficiency_preset = efficiency_preset or str(table)

@@ -4,7 +4,11 @@ Frames a local node sends go on the bus (every other party on the channel sees t
 the other local nodes directly, as a CAN controller shares a node's bus with its neighbours in the same
 ECU; frames from the bus reach local nodes through the same dispatcher: with the simulated clock it
 polls the bus at the start of every tick, with the wall clock a python-can ``Notifier`` calls it.
-Every frame the rig sends or receives goes to the log writer, so the log holds the full trace.
+Every frame the rig sends or receives goes to the log writer, so the log holds the full trace. On a
+time-scaled wall clock the frames carry simulated time (UNIX start + rig time), so a log converts to
+the trace's own time axis, not the compressed wall one.
+
+``services`` (the hosted diagnostics, an in-process tester) start with the rig and stop when it closes.
 """
 
 from __future__ import annotations
@@ -12,19 +16,29 @@ from __future__ import annotations
 import threading
 import time
 from collections import Counter, deque
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from typing import Protocol
 
 import can
 
 from hil_ecu.bus.clock import SimulatedClock, WallClock
 from hil_ecu.bus.dbc import RigDbc
 from hil_ecu.bus.scheduler import LockstepScheduler, Task
+from hil_ecu.diag.addresses import is_diagnostic_id
 from hil_ecu.nodes.base import Node
 
 #: The offline simulator's step order (hil_ecu.sim.series), as slots on the bus.
 HYBRID_SLOTS = ("veh.sense", "tem.account", "ems.strategy", "eg.step", "ecm.main", "bms.step", "ems.pedal",
                 "tem.apply", "veh.body")
 CONVENTIONAL_SLOTS = ("veh.sense", "ecm.main", "veh.body")
+
+
+class Service(Protocol):
+    """Something that runs beside the rig's loop in its own threads."""
+
+    def start(self) -> object: ...
+
+    def stop(self) -> None: ...
 
 
 class _BusListener(can.Listener):
@@ -54,9 +68,15 @@ class Rig:
         self.frames_total = 0
         self.frames_by_id: Counter[int] = Counter()
         self.unknown_ids = 0
+        self.diag_frames = 0  # requests to and answers of the hosted diagnostics (11-bit; not in the DBC)
         self.bus_errors = 0
-        self._lock = threading.Lock() if clock.kind == "wall" else None
+        self._lock = threading.Lock()  # the notifier and the diagnostics servers record frames too
+        self.diag_sinks: list[Callable[[can.Message], None]] = []  # hosted diagnostics (hil_ecu.rig.diag)
         self._notifier: can.Notifier | None = None
+        self.services: list[Service] = []
+        self._started_services: list[Service] = []
+        self._scaled = clock.kind == "wall" and getattr(clock, "time_scale", 1.0) != 1.0
+        self._unix0 = time.time()
         self._subscribers: dict[int, list[deque[can.Message]]] = {}
         for node in self.nodes:
             for frame_id in node.rx:
@@ -80,7 +100,7 @@ class Rig:
     # -- traffic ---------------------------------------------------------------------------------
     def send(self, msg: can.Message) -> None:
         if self.clock.kind == "wall":
-            msg.timestamp = time.time()
+            msg.timestamp = self._unix0 + self.clock.now() if self._scaled else time.time()
         try:
             self.bus.send(msg)
         except can.CanError:
@@ -90,11 +110,32 @@ class Rig:
             inbox.append(msg)
         self._record(msg)
 
+    def send_external(self, msg: can.Message) -> None:
+        """A frame of a hosted service (diagnostics answer), from its thread: on the bus and into the log."""
+        if self.clock.kind == "simulated":
+            msg.timestamp = self.clock.now()
+        else:
+            msg.timestamp = self._unix0 + self.clock.now() if self._scaled else time.time()
+        try:
+            self.bus.send(msg)
+        except can.CanError:
+            self.bus_errors += 1
+            return
+        self.diag_frames += 1
+        self._record(msg)
+
     def receive(self, msg: can.Message) -> None:
         """A frame from the bus (another process, a tester, real hardware)."""
+        if self._scaled:
+            msg.timestamp = self._unix0 + self.clock.now()
         subscribers = self._subscribers.get(msg.arbitration_id)
         if subscribers is None and msg.arbitration_id not in self.dbc.by_id:
-            self.unknown_ids += 1
+            if self.diag_sinks and not msg.is_extended_id and is_diagnostic_id(msg.arbitration_id):
+                self.diag_frames += 1
+                for sink in self.diag_sinks:
+                    sink(msg)
+            else:
+                self.unknown_ids += 1
         for inbox in subscribers or ():
             inbox.append(msg)
         for listener in self.extra_listeners:
@@ -102,17 +143,11 @@ class Rig:
         self._record(msg)
 
     def _record(self, msg: can.Message) -> None:
-        lock = self._lock
-        if lock is not None:
-            lock.acquire()
-        try:
+        with self._lock:
             self.frames_total += 1
             self.frames_by_id[msg.arbitration_id] += 1
             if self.writer is not None:
                 self.writer.on_message_received(msg)
-        finally:
-            if lock is not None:
-                lock.release()
 
     def _poll(self, now_s: float) -> None:
         bus = self.bus
@@ -128,6 +163,11 @@ class Rig:
             self._notifier = can.Notifier(self.bus, [_BusListener(self)], timeout=0.05)
             assert isinstance(self.clock, WallClock)
             self.clock.start()
+            self._unix0 = self.clock.start_at_unix or time.time()
+        for service in self.services:
+            if service not in self._started_services:
+                service.start()
+                self._started_services.append(service)
 
     def run(self, n_ticks: int | None = None) -> int:
         self.start()
@@ -137,7 +177,9 @@ class Rig:
         self.scheduler.stop()
 
     def close(self) -> None:
-        """Stop the notifier, flush the log, shut the bus down; safe to call twice."""
+        """Stop the services, the notifier, flush the log, shut the bus down; safe to call twice."""
+        while self._started_services:
+            self._started_services.pop().stop()
         if self._notifier is not None:
             self._notifier.stop()
             self._notifier = None

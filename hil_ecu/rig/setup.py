@@ -17,7 +17,7 @@ import can
 from hil_ecu.bus.clock import CLOCKS, SimulatedClock, WallClock, gcd_tick_s
 from hil_ecu.bus.dbc import RigDbc, load_dbc
 from hil_ecu.bus.factory import open_rig_bus
-from hil_ecu.errors import ConfigError
+from hil_ecu.errors import ConfigError, HilEcuError
 from hil_ecu.nodes.base import Node
 from hil_ecu.nodes.context import RigContext
 from hil_ecu.nodes.faults import FaultSpec, parse_faults
@@ -51,6 +51,11 @@ class RigOptions:
     run_forever: bool = False
     start_at: float | None = None  # wall clock: UNIX time of tick 0
     arm_on_first_frame: bool = False  # split rig: a peer's monitors start with its first frame
+    diag: bool = True  # host the ECM/EMS/BMS/TEM diagnostics servers when the ECM runs here
+    time_scale: float = 1.0  # wall clock: simulated seconds per wall second
+    capture_blocks: list[str] = field(default_factory=list)  # in-process VCDS capture of these blocks
+    capture_out: str | None = None
+    capture_rate_hz: float = 1.0  # rows per second of simulated time
 
 
 def parse_nodes(text: str | None) -> list[str] | None:
@@ -78,8 +83,7 @@ def _powertrain(vehicle: str, efficiency: str | None = None) -> tuple[str, Any]:
     if path.suffix.lower() != ".toml":
         raise ConfigError(f"unknown vehicle {vehicle!r} (use {', '.join(VEHICLES)} or a FILE.toml)")
     config = load_config(path, efficiency)
-    kind = "conventional" if "conventional" in (config.name + path.stem).lower() else "series_hybrid"
-    return kind, config
+    return config.powertrain.replace("-", "_"), config
 
 
 @dataclass
@@ -90,6 +94,8 @@ class BuiltRig:
     faults: list[FaultSpec]
     n_ticks: int | None
     options: RigOptions
+    diag: Any = None  # hil_ecu.rig.diag.DiagHost when the diagnostics are hosted
+    capture: Any = None  # hil_ecu.rig.tester.CaptureService for --capture
 
 
 def build_rig(opts: RigOptions, bus: can.BusABC | None = None, dbc: RigDbc | None = None) -> BuiltRig:
@@ -148,12 +154,20 @@ def build_rig(opts: RigOptions, bus: can.BusABC | None = None, dbc: RigDbc | Non
     if "ECM" in nodes and "EMS" in nodes:
         ems, ecm = nodes["EMS"], nodes["ECM"]
         ecm.dtc_provider = lambda: _ems_dtcs(ems)  # type: ignore[attr-defined]
-        ecm.clear_hook = lambda: ems.records.clear()  # type: ignore[attr-defined]
+        ecm.clear_hook = ems.clear_fault_memory  # type: ignore[attr-defined]
 
     if opts.start_at is not None and opts.clock != "wall":
         raise ConfigError("--start-at needs --clock wall")
+    if not (opts.time_scale > 0 and math.isfinite(opts.time_scale)):
+        raise ConfigError(f"--time-scale must be positive, got {opts.time_scale}")
+    if opts.time_scale != 1.0 and opts.clock != "wall":
+        raise ConfigError("--time-scale needs --clock wall (the simulated clock runs as fast as it can)")
+    capture_blocks = [b.strip() for b in opts.capture_blocks if b.strip()]
+    if capture_blocks:
+        _check_capture(opts, capture_blocks, "ECM" in nodes)
     clock: SimulatedClock | WallClock = (
-        SimulatedClock(tick_s) if opts.clock == "simulated" else WallClock(tick_s, start_at_unix=opts.start_at))
+        SimulatedClock(tick_s) if opts.clock == "simulated"
+        else WallClock(tick_s, start_at_unix=opts.start_at, time_scale=opts.time_scale))
     writer = None
     if bus is None:
         virtual: dict[str, Any] = {"preserve_timestamps": True} if opts.clock == "simulated" else {}
@@ -169,17 +183,50 @@ def build_rig(opts: RigOptions, bus: can.BusABC | None = None, dbc: RigDbc | Non
     rig = Rig(dbc, list(nodes.values()), bus, clock, slot_order, writer)
     plant_ticks = int(round(opts.plant_dt_s / tick_s))
     n_ticks = None if n_steps is None else n_steps * plant_ticks + 1
-    return BuiltRig(rig, ctx, nodes, faults, n_ticks, opts)
+    built = BuiltRig(rig, ctx, nodes, faults, n_ticks, opts)
+    if "ECM" in nodes and (opts.diag or capture_blocks):
+        from hil_ecu.rig.diag import DiagHost, RigSource
+
+        source = RigSource(nodes["ECM"], nodes)
+        rig.scheduler.add(source.task(plant_ticks))
+        built.diag = DiagHost(source, rig)
+        rig.services.append(built.diag)
+    if capture_blocks:
+        from hil_ecu.rig.tester import CaptureService
+
+        assert opts.capture_out is not None
+        Path(opts.capture_out).parent.mkdir(parents=True, exist_ok=True)
+        built.capture = CaptureService(capture_blocks, opts.capture_out, opts.capture_rate_hz, clock.now,
+                                       opts.time_scale, opts.interface, opts.channel, opts.bitrate)
+        rig.services.append(built.capture)
+    return built
+
+
+def _check_capture(opts: RigOptions, blocks: list[str], has_ecm: bool) -> None:
+    from hil_ecu.logs.capture import slots_for
+
+    if not opts.capture_out:
+        raise ConfigError("--capture needs --capture-out logs/NAME.csv")
+    if not (opts.capture_rate_hz > 0 and math.isfinite(opts.capture_rate_hz)):
+        raise ConfigError(f"--capture-rate-hz must be positive, got {opts.capture_rate_hz}")
+    if not has_ecm:
+        raise ConfigError("--capture polls the diagnostics the ECM node hosts; run the ECM in this process")
+    try:
+        slots_for(blocks)
+    except HilEcuError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def _ems_dtcs(ems: Any) -> list[Any]:
+    """The EMS's fault memory as DTCs, each in the fault memory of the ECU it concerns (``DTC_ECU``)."""
     from hil_ecu.diag.source import Dtc
+    from hil_ecu.nodes.faults import DTC_ECU
 
     out, seen = [], set()
-    for rec in ems.records:
+    for rec in ems.fault_memory():
         if rec.dtc not in seen:
             seen.add(rec.dtc)
-            out.append(Dtc(number=rec.dtc, status=0x09 if rec.active else 0x08))
+            out.append(Dtc(number=rec.dtc, status=0x09 if rec.active else 0x08, ecu=DTC_ECU.get(rec.node, "ems")))
     return out
 
 
@@ -191,6 +238,8 @@ def run_built(built: BuiltRig) -> dict[str, Any]:
         rig.run(built.n_ticks)
     except KeyboardInterrupt:
         rig.stop()
+    if built.capture is not None:  # complete the CSV before the summary reports its rows
+        built.capture.stop()
     wall_s, cpu_s = time.perf_counter() - t_wall0, _cpu_s() - cpu0
     return summarise(built, wall_s, cpu_s)
 

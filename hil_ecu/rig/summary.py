@@ -98,6 +98,14 @@ def summary_record(built: Any, wall_s: float, cpu_s: float) -> dict[str, Any]:
         "jitter_p50_ms": 0.0, "jitter_p99_ms": 0.0, "jitter_max_ms": 0.0, "overruns": 0}
     out["loop"] = {key: round(value, 4) if isinstance(value, float) else value for key, value in loop.items()}
     out["loop"]["rate_hz"] = round(1.0 / rig.clock.tick_s, 3)
+    if rig.clock.kind == "wall":
+        out["loop"]["time_scale"] = rig.clock.time_scale
+        out["loop"]["wall_ticks"] = rig.clock.wall_ticks
+    out["diag_frames"] = rig.diag_frames
+    if getattr(built, "diag", None) is not None:
+        out["diag"] = {"hosted": True, "ecus": ["ecm", "ems", "bms", "tem"], "snapshots": built.diag.source.updates}
+    if getattr(built, "capture", None) is not None:
+        out["capture"] = built.capture.result()
     return out
 
 
@@ -105,13 +113,17 @@ def format_summary(record: dict[str, Any]) -> str:
     """Human-readable summary lines."""
     lines = []
     for key, value in record.items():
-        if key in ("frames_by_id", "faults", "dtcs"):
+        if key in ("frames_by_id", "faults", "dtcs", "capture"):
             continue
         if isinstance(value, dict):
             lines.extend(f"{key + '.' + k:<48} {v}" for k, v in value.items())
         else:
             lines.append(f"{key:<48} {value}")
     lines.append("frames by id: " + ", ".join(f"{k}={v}" for k, v in record["frames_by_id"].items()))
+    if "capture" in record:
+        cap = record["capture"]
+        lines.append(f"capture {','.join(cap['blocks'])} -> {cap['out']}: {cap['rows']} rows"
+                     + (f" (failed: {cap['error']})" if cap.get("error") else ""))
     for fault in record["faults"]:
         if fault.get("detected"):
             lines.append(f"fault {fault['spec']}: detected by {fault.get('detected_by')} after {fault['latency_s']} s"

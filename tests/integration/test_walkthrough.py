@@ -1,0 +1,32 @@
+"""``tools/walkthrough --quick``: the paper's whole loop on the rig, end to end, every file kept."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from .conftest import REPO
+
+FILES = ("quick_trace.csv", "conventional_run.json", "conventional_vcds.csv", "conventional.log", "profile_vcds.csv",
+         "profile_can.csv", "stats.txt", "size.txt", "sized.toml", "hybrid_run.json", "saving.txt")
+
+
+@pytest.mark.slow
+def test_walkthrough_quick_end_to_end(tmp_path: Path, channel: str) -> None:
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    out = tmp_path / "walkthrough"
+    proc = subprocess.run(["bash", str(REPO / "tools" / "walkthrough"), "--quick", "--out", str(out),
+                           "--channel", channel], cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    for name in FILES:
+        assert (out / name).stat().st_size > 0, name
+    assert 'powertrain = "series-hybrid"' in (out / "sized.toml").read_text()
+    saving = re.search(r"^fuel saving (-?[0-9.]+) %$", proc.stdout, re.M)
+    assert saving is not None, proc.stdout[-1500:]
+    assert 0.0 < float(saving.group(1)) < 100.0
+    assert "$ hil-ecu size" in proc.stderr or "-m hil_ecu.cli size" in proc.stderr
