@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hil_ecu.errors import ConfigError
+
 CLOCKS = ("simulated", "wall")
 
 
@@ -145,7 +147,7 @@ def ticks(period_s: float, tick_s: float) -> int:
     """A period as a whole number of scheduler ticks (the DBC's cycle times are multiples of the tick)."""
     n = period_s / tick_s
     if abs(n - round(n)) > 1e-6 or round(n) < 1:
-        raise ValueError(f"period {period_s} s is not a positive multiple of the {tick_s} s tick")
+        raise ConfigError(f"period {period_s:g} s is not a positive multiple of the {tick_s:g} s scheduler tick")
     return max(1, int(round(n)))
 
 

@@ -25,10 +25,10 @@ def add_rig_arguments(p: argparse.ArgumentParser, clock_default: str = "simulate
                    help="EG/TEM efficiency preset (Section IV), as simulate --efficiency")
     p.add_argument("--clock", default=clock_default, choices=("simulated", "wall"),
                    help="simulated: deterministic lockstep as fast as possible; wall: real time")
-    p.add_argument("--rate-hz", type=float, default=100.0, help="EMS task / scheduler tick rate (default 100)")
-    p.add_argument("--plant-dt-s", type=float, default=0.1,
+    p.add_argument("--rate-hz", type=positive_float, default=100.0, help="EMS task / scheduler tick rate (default 100)")
+    p.add_argument("--plant-dt-s", type=positive_float, default=0.1,
                    help="plant and strategy step, as the offline simulator's dt (default 0.1 s)")
-    p.add_argument("--duration-s", type=float, default=None, help="stop after this much rig time")
+    p.add_argument("--duration-s", type=positive_float, default=None, help="stop after this much rig time")
     p.add_argument("--log", default=None, help="write the full CAN trace (.log, .asc, .blf, ... via python-can)")
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
                    help="inject a fault, e.g. bms:silent@600-900, tem:freeze@300, bms:crc@100, eg:derate=50%%@900")
@@ -54,7 +54,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("run", help="run the whole rig (all ECUs) on a CAN bus and summarise",
                               description=__doc__)
     add_rig_arguments(p)
+    p.add_argument("--no-log", action="store_true",
+                   help="do not write the CAN trace (by default logs/run-VEHICLE-CYCLE.log)")
     p.set_defaults(func=run)
+
+
+def default_log_path(vehicle: str, cycle: str) -> str:
+    """Where ``run`` keeps the full CAN trace unless told otherwise: logs/run-VEHICLE-CYCLE.log."""
+    from pathlib import Path
+
+    return str(Path("logs") / f"run-{Path(vehicle).stem}-{Path(cycle).stem}.log")
 
 
 def options_from_args(args: argparse.Namespace, nodes: list[str] | None = None, run_forever: bool = False):
@@ -84,8 +93,12 @@ def print_record(record: dict, as_json: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     from hil_ecu.rig.setup import build_rig, run_built
 
+    if args.log is None and not args.no_log:
+        args.log = default_log_path(args.vehicle, args.cycle)
     built = build_rig(options_from_args(args))
     with built.rig:
         record = run_built(built)
+    if args.log:
+        record["log"] = args.log
     print_record(record, args.json)
     return 0

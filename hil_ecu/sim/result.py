@@ -59,14 +59,16 @@ class RunResult:
             "trace_miss_s": round(self.trace_miss_s, 2),
         }
         if self.soc_start is not None:
-            km = max(self.distance_km, 1e-9)
+            km = self.distance_km
+            moved = km > 1e-3  # per-100-km figures of a run that went nowhere are undefined (null)
             d.update({
-                "electric_kwh_per_100km": round(100.0 * self.electric_kwh / km, 4),
+                "electric_kwh_per_100km": round(100.0 * self.electric_kwh / km, 4) if moved else None,
                 "soc_start": round(self.soc_start, 5),
                 "soc_end": round(self.soc_end or 0.0, 5),
                 "ice_on_s": round(self.ice_on_s, 2),
                 "ice_starts": self.ice_starts,
-                "fuel_l_per_100km_soc_corrected": round(100.0 * (self.fuel_l_soc_corrected or 0.0) / km, 4),
+                "fuel_l_per_100km_soc_corrected": (
+                    round(100.0 * (self.fuel_l_soc_corrected or 0.0) / km, 4) if moved else None),
                 "energy_balance_error": self.balance_error,
             })
         d.update(self.extra)

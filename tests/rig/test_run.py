@@ -20,7 +20,7 @@ LOOP_KEYS = ("jitter_p50_ms", "jitter_p99_ms", "jitter_max_ms", "overruns")
 
 
 def test_run_json_keys(channel: str) -> None:
-    proc = rig_cli("run", "--channel", channel, "--duration-s", "30", "--json", "--fault", "bms:crc@10-12")
+    proc = rig_cli("run", "--channel", channel, "--duration-s", "30", "--json", "--no-log", "--fault", "bms:crc@10-12")
     assert proc.returncode == 0, proc.stderr
     record = json.loads(proc.stdout)
     for key in KEYS:
@@ -36,7 +36,7 @@ def test_run_json_keys(channel: str) -> None:
 @pytest.mark.parametrize("argv", [["--fault", "nope:silent@1"], ["--interface", "no_such_iface"], ["--cycle", "xyz"],
                                   ["--strategy", "magic"], ["--vehicle", "boat"], ["--log", "x.txt"]])
 def test_bad_arguments_are_one_line_errors(channel: str, argv: list[str]) -> None:
-    proc = rig_cli("run", "--channel", channel, "--duration-s", "1", *argv)
+    proc = rig_cli("run", "--channel", channel, "--duration-s", "1", "--no-log", *argv)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("hil-ecu: error:")
 
@@ -139,3 +139,17 @@ def test_wall_clock_loop_figures(channel: str) -> None:
     assert loop["periods"] >= 190 and loop["jitter_max_ms"] >= loop["jitter_p99_ms"] >= loop["jitter_p50_ms"] >= 0
     assert 0.5 < record["realtime_factor"] < 1.05
     assert record["timeouts"] == 0
+
+
+def test_run_keeps_the_full_trace_in_logs_by_default(tmp_path, channel: str) -> None:
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "hil_ecu", "run", "--channel", channel, "--duration-s", "2", "--json"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    record = json.loads(proc.stdout)
+    log = tmp_path / "logs" / "run-series-hybrid-wltc3b.log"
+    assert record["log"] == "logs/run-series-hybrid-wltc3b.log"
+    assert len(log.read_text().splitlines()) == record["frames_total"] > 0
