@@ -98,13 +98,23 @@ class Rig:
             self.scheduler.add(task)
 
     # -- traffic ---------------------------------------------------------------------------------
-    def send(self, msg: can.Message) -> None:
-        if self.clock.kind == "wall":
-            msg.timestamp = self._unix0 + self.clock.now() if self._scaled else time.time()
+    def _wall_stamp(self) -> float:
+        """A wall-clock frame's timestamp: UNIX time, or the scaled simulated time when K != 1."""
+        return self._unix0 + self.clock.now() if self._scaled else time.time()
+
+    def _transmit(self, msg: can.Message) -> bool:
+        """Put a frame on the bus; a bus error is counted, never raised into a node."""
         try:
             self.bus.send(msg)
         except can.CanError:
             self.bus_errors += 1
+            return False
+        return True
+
+    def send(self, msg: can.Message) -> None:
+        if self.clock.kind == "wall":
+            msg.timestamp = self._wall_stamp()
+        if not self._transmit(msg):
             return
         for inbox in self._own.get(msg.arbitration_id, ()):
             inbox.append(msg)
@@ -112,14 +122,8 @@ class Rig:
 
     def send_external(self, msg: can.Message) -> None:
         """A frame of a hosted service (diagnostics answer), from its thread: on the bus and into the log."""
-        if self.clock.kind == "simulated":
-            msg.timestamp = self.clock.now()
-        else:
-            msg.timestamp = self._unix0 + self.clock.now() if self._scaled else time.time()
-        try:
-            self.bus.send(msg)
-        except can.CanError:
-            self.bus_errors += 1
+        msg.timestamp = self.clock.now() if self.clock.kind == "simulated" else self._wall_stamp()
+        if not self._transmit(msg):
             return
         self.diag_frames += 1
         self._record(msg)
