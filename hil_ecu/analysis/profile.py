@@ -44,10 +44,3 @@ def load_profile(path: str | Path) -> pd.DataFrame:
     df.attrs["name"] = p.stem
     return df
 
-
-def profile_to_cycle(df: pd.DataFrame, name: str = "profile"):
-    """A measured trip's speed trace as a drive cycle (grade where known, else flat)."""
-    from hil_ecu.cycles.trace import _freeze
-
-    grade = df["grade_deg"].fillna(0.0).to_numpy() if "grade_deg" in df.columns else np.zeros(len(df))
-    return _freeze(name, df["time_s"].tolist(), df["speed_kmh"].clip(lower=0).tolist(), grade.tolist(), {})

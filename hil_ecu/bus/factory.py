@@ -52,12 +52,17 @@ def open_bus(
     interface: str | None = None,
     channel: str | int | None = None,
     bitrate: int | None = None,
+    virtual_kwargs: dict[str, Any] | None = None,
     **kwargs: Any,
 ) -> can.BusABC:
-    """Open a python-can bus; any failure becomes a one-line ``BusConfigError``."""
+    """Open a python-can bus; any failure becomes a one-line ``BusConfigError``.
+
+    ``virtual_kwargs`` apply only when the resolved interface is python-can's ``virtual`` bus.
+    """
     config = resolve_bus_config(interface, channel, bitrate)
     config.update(kwargs)
-    if config["interface"] == "virtual":
+    if config["interface"] == DEFAULT_INTERFACE:
+        config.update(virtual_kwargs or {})
         # Every party on a virtual channel sees every other party's frames, never its own.
         config.setdefault("receive_own_messages", False)
     try:
@@ -78,31 +83,3 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
 
 def bus_from_args(args: argparse.Namespace, **kwargs: Any) -> can.BusABC:
     return open_bus(args.interface, args.channel, args.bitrate, **kwargs)
-
-
-def resolve_bus_config_defaulted(
-    interface: str | None = None, channel: str | int | None = None, bitrate: int | None = None
-) -> dict[str, Any]:
-    """``resolve_bus_config``, but a channel given without any interface (none on the command line, in the
-    environment or config files) means the embedded default interface instead of an error."""
-    try:
-        return resolve_bus_config(interface, channel, bitrate)
-    except BusConfigError:
-        if interface:
-            raise
-        return resolve_bus_config(DEFAULT_INTERFACE, channel, bitrate)
-
-
-def open_rig_bus(
-    interface: str | None = None,
-    channel: str | int | None = None,
-    bitrate: int | None = None,
-    virtual_kwargs: dict[str, Any] | None = None,
-    **kwargs: Any,
-) -> can.BusABC:
-    """``open_bus`` with ``resolve_bus_config_defaulted``; ``virtual_kwargs`` apply only to the virtual interface."""
-    config = resolve_bus_config_defaulted(interface, channel, bitrate)
-    extra = dict(kwargs)
-    if config["interface"] == DEFAULT_INTERFACE and virtual_kwargs:
-        extra.update(virtual_kwargs)
-    return open_bus(config["interface"], config.get("channel"), config.get("bitrate"), **extra)

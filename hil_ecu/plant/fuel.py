@@ -24,9 +24,3 @@ def fuel_rate_lph(fuel: FuelParams, running: bool, power_kw: float, speed_rpm: f
     friction_kw = fuel.friction_kw_per_krpm * speed_rpm / 1000.0
     return (max(power_kw, 0.0) + friction_kw) / fuel.indicated_eff / fuel.density_kwh_per_l
 
-
-def bsfc_g_per_kwh(fuel: FuelParams, power_kw: float, speed_rpm: float, density_kg_per_l: float = 0.832) -> float:
-    """Brake-specific fuel consumption at an operating point (inf at zero load)."""
-    if power_kw <= 0:
-        return float("inf")
-    return fuel_rate_lph(fuel, True, power_kw, speed_rpm) * density_kg_per_l * 1000.0 / power_kw

@@ -16,7 +16,7 @@ import can
 
 from hil_ecu.bus.clock import CLOCKS, SimulatedClock, WallClock, gcd_tick_s
 from hil_ecu.bus.dbc import RigDbc, load_dbc
-from hil_ecu.bus.factory import open_rig_bus
+from hil_ecu.bus.factory import open_bus
 from hil_ecu.errors import ConfigError, HilEcuError
 from hil_ecu.nodes.base import Node
 from hil_ecu.nodes.context import RigContext
@@ -171,7 +171,7 @@ def build_rig(opts: RigOptions, bus: can.BusABC | None = None, dbc: RigDbc | Non
     writer = None
     if bus is None:
         virtual: dict[str, Any] = {"preserve_timestamps": True} if opts.clock == "simulated" else {}
-        bus = open_rig_bus(opts.interface, opts.channel, opts.bitrate, virtual_kwargs=virtual)
+        bus = open_bus(opts.interface, opts.channel, opts.bitrate, virtual_kwargs=virtual)
     try:
         if opts.log:
             Path(opts.log).parent.mkdir(parents=True, exist_ok=True)

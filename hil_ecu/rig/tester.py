@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 
 import can
 
-from hil_ecu.bus.factory import open_rig_bus
+from hil_ecu.bus.factory import open_bus
 
 LOG = logging.getLogger(__name__)
 
@@ -39,7 +39,7 @@ class CaptureService:
     def start(self) -> CaptureService:
         if self._thread is not None:
             return self
-        self._bus = open_rig_bus(*self.bus_args)
+        self._bus = open_bus(*self.bus_args)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="rig-capture", daemon=True)
         self._thread.start()
