@@ -44,3 +44,8 @@ def load_profile(path: str | Path) -> pd.DataFrame:
     df.attrs["name"] = p.stem
     return df
 
+
+def row_durations_s(time_s: np.ndarray) -> np.ndarray:
+    """How long each profile row stands for: the gap to the next row (the last row repeats the previous gap)."""
+    t = np.asarray(time_s, dtype=float)
+    return np.diff(t, append=t[-1] + (t[-1] - t[-2]))

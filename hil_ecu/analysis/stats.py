@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hil_ecu.analysis.profile import row_durations_s
 from hil_ecu.plant.params import VehicleParams
 from hil_ecu.plant.vehicle import road_load
 
@@ -86,7 +87,7 @@ def trip_summary(df: pd.DataFrame) -> dict[str, Any]:
     t = df["time_s"].to_numpy(float)
     v = df["speed_kmh"].to_numpy(float)
     p = df["power_kw"].to_numpy(float)
-    dt = np.diff(t, append=t[-1] + (t[-1] - t[-2]))
+    dt = row_durations_s(t)
     distance = float(np.sum(v / 3.6 * dt) / 1000.0)
     duration = float(np.sum(dt))
     idle = v < 1.0

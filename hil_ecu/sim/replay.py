@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from hil_ecu.analysis.profile import row_durations_s
 from hil_ecu.ems import EmsInputs, Strategy
 from hil_ecu.plant.battery import Battery
 from hil_ecu.plant.fuel import fuel_rate_lph
@@ -25,7 +26,7 @@ from hil_ecu.sim.series import soc_corrected_fuel_l
 def conventional_fuel_l(df: pd.DataFrame, config: PowertrainConfig) -> tuple[float, str]:
     """Fuel of the measured car on the trip: its logged fuel rate where present, else the fuel model."""
     t = df["time_s"].to_numpy(float)
-    dt = np.diff(t, append=t[-1] + (t[-1] - t[-2]))
+    dt = row_durations_s(t)
     if "fuel_lph" in df.columns and df["fuel_lph"].notna().all():
         return float(np.sum(df["fuel_lph"].to_numpy(float) * dt) / 3600.0), "logged fuel rate"
     p = df["power_kw"].to_numpy(float)
@@ -47,7 +48,7 @@ def replay_profile(df: pd.DataFrame, strategy: Strategy, config: PowertrainConfi
     v = df["speed_kmh"].to_numpy(float) / 3.6
     p_eng = df["power_kw"].to_numpy(float)
     grade = np.radians(df["grade_deg"].fillna(0.0).to_numpy(float)) if "grade_deg" in df.columns else np.zeros(len(df))
-    dt = np.diff(t, append=t[-1] + (t[-1] - t[-2]))
+    dt = row_durations_s(t)
     accel = np.gradient(v, t)
     chain = tp.gearbox_eff * tp.efficiency
     soc0 = battery.state.soc
