@@ -136,6 +136,9 @@ def _spec(message: Message) -> MessageSpec:
         if sig.length != 8 or sig.start % 8 or sig.byte_order != "little_endian":
             raise DbcError(f"DBC message {message.name}: {crc} must be one whole byte")
         crc_byte = sig.start // 8
+        cnt = message.get_signal_by_name(counter)
+        if cnt.byte_order != "little_endian" or cnt.start % 8 + cnt.length > 8 or cnt.start // 8 == crc_byte:
+            raise DbcError(f"DBC message {message.name}: {counter} must lie within one byte other than the CRC's")
     return MessageSpec(
         name=message.name,
         frame_id=message.frame_id,

@@ -86,6 +86,33 @@ def e2e_crc(frame_id: int, payload: bytes | bytearray, crc_byte: int = 0) -> int
     return crc ^ CRC8_XOR_OUT
 
 
+#: The last payload per frame ID and CRC position whose CRC byte is known to be right (``memo_key``). Every frame
+#: is checked by each node that subscribes to it, right after its sender computed the CRC: comparing eight bytes
+#: costs a fifth of recomputing the CRC in Python (0.1 against 0.47 us per frame on the 2-core benchmark machine),
+#: and the memo is pure (content, not identity: a payload mutated after its CRC was computed is not in it).
+_VERIFIED: dict[int, bytes] = {}
+
+
+def memo_key(frame_id: int, crc_byte: int) -> int:
+    """The ``_VERIFIED`` key of a frame ID with its CRC in byte ``crc_byte`` (frame IDs are below 2**29)."""
+    return frame_id | (crc_byte << 32)
+
+
+def note_verified(key: int, payload: bytes) -> None:
+    """Record ``payload`` (complete, its CRC byte set by :func:`e2e_crc`) as carrying a right CRC."""
+    _VERIFIED[key] = payload
+
+
+def crc_matches(key: int, frame_id: int, payload: bytes | bytearray, crc_byte: int) -> bool:
+    """Whether byte ``crc_byte`` of ``payload`` is the frame's CRC (from the memo when the payload was seen)."""
+    if payload == _VERIFIED.get(key):
+        return True
+    if len(payload) <= crc_byte or payload[crc_byte] != e2e_crc(frame_id, payload, crc_byte):
+        return False
+    _VERIFIED[key] = bytes(payload)
+    return True
+
+
 def protect(frame_id: int, payload: bytes, crc_byte: int = 0) -> bytes:
     """Return ``payload`` with its CRC byte filled in (the counter is already encoded as a DBC signal)."""
     out = bytearray(payload)
@@ -141,9 +168,12 @@ class E2EReceiver:
     sync_run: int = 0  # frames of the candidate's sequence seen in a row
     counts: list[int] = field(default_factory=lambda: [0] * len(E2EStatus.NAMES))
 
+    def __post_init__(self) -> None:
+        self.key = memo_key(self.frame_id, self.crc_byte)
+
     def check(self, payload: bytes | bytearray, counter: int) -> int:
         """One of the ``E2EStatus`` values for a received frame; updates the state as the module docstring says."""
-        if len(payload) <= self.crc_byte or payload[self.crc_byte] != e2e_crc(self.frame_id, payload, self.crc_byte):
+        if payload != _VERIFIED.get(self.key) and not crc_matches(self.key, self.frame_id, payload, self.crc_byte):
             status = _WRONG_CRC
         elif self.last_counter is None:
             self.last_counter = counter

@@ -69,3 +69,27 @@ def ensure_mf4() -> None:
     if importlib.util.find_spec("asammdf") is None:
         return  # not installed: python-can's own "install asammdf" error stands
     importlib.reload(module)
+
+
+def frame_sender(bus: Any) -> Any:
+    """``bus.send``, or, for python-can's own virtual bus, one that skips the frames nobody can receive.
+
+    ``VirtualBus.send`` deep-copies a frame for every other bus on its channel; with none there (a fast-forward
+    run alone on its channel) it still costs about 1.3 us a frame, 8 % of a WLTC run's CPU (``benchmarks/
+    bench_rig.py``). The test is python-can's own state: ``channel`` is the list of the queues of every bus on
+    the channel (a bus joining later gets the next frame), and a closed bus still raises as ``send`` does.
+    Any other bus, and a virtual bus that receives its own messages, gets ``bus.send`` itself.
+    """
+    from can.interfaces.virtual import VirtualBus
+
+    queues = getattr(bus, "channel", None)
+    if type(bus) is not VirtualBus or bus.receive_own_messages or not isinstance(queues, list) \
+            or not hasattr(bus, "_open"):
+        return bus.send
+    send = bus.send
+
+    def send_if_heard(msg: Any, timeout: float | None = None) -> None:
+        if len(queues) > 1 or not bus._open:
+            send(msg, timeout)
+
+    return send_if_heard

@@ -18,7 +18,7 @@ import can
 
 from hil_ecu.bus.clock import ticks
 from hil_ecu.bus.dbc import MessageSpec, RigDbc
-from hil_ecu.bus.e2e import E2EReceiver, E2EStatus, e2e_crc
+from hil_ecu.bus.e2e import E2EReceiver, E2EStatus, e2e_crc, memo_key, note_verified
 from hil_ecu.bus.scheduler import Task
 from hil_ecu.nodes.faults import FTB_COUNTER, FTB_CRC, FTB_MISSING, FaultSpec
 from hil_ecu.nodes.history import History
@@ -55,6 +55,21 @@ class TxEntry:
         else:
             self.counter_shift, self.counter_mask = 0, 0
         self.crc_byte = spec.crc_byte if spec.crc_signal else -1
+        self.crc_key = memo_key(spec.frame_id, self.crc_byte)
+        self.crc_shift = 8 * max(self.crc_byte, 0)
+        self.base_crc = 0
+        # The CRC is affine in the payload bits it covers: crc(a ^ b) = crc(a) ^ crc(b) ^ crc(0) for payloads of
+        # one length. The counter's bits and the values' bits are disjoint (the values are encoded with counter 0),
+        # so crc(values | counter) = crc(values) ^ crc_delta[counter]: one CRC per change of the values, not one
+        # per frame (a frame at 10 ms repeats its values ten times between plant steps).
+        self.crc_delta = [0] * (self.counter_mask + 1)
+        if self.crc_byte >= 0:  # the counter lies outside the CRC byte (bus.dbc checks)
+            zero = self._crc(0)
+            self.crc_delta = [self._crc(c << self.counter_shift) ^ zero for c in range(self.counter_mask + 1)]
+
+    def _crc(self, payload: int) -> int:
+        spec = self.spec
+        return e2e_crc(spec.frame_id, payload.to_bytes(spec.length, "little"), self.crc_byte)
 
     def set(self, values: dict[str, float]) -> None:
         self.values.update(values)
@@ -67,13 +82,18 @@ class TxEntry:
             if spec.counter_signal:
                 self.values[spec.counter_signal] = 0
             base = self.base = int.from_bytes(spec.codec.encode(self.values), "little")
+            if self.crc_byte >= 0:
+                base &= ~(0xFF << self.crc_shift)  # the CRC signal's own value is no part of the values
+                self.base, self.base_crc = base, self._crc(base)
+        counter = self.counter
         if self.counter_mask:
-            base |= self.counter << self.counter_shift
-            self.counter = (self.counter + 1) & self.counter_mask
-        data = bytearray(base.to_bytes(spec.length, "little"))
-        if self.crc_byte >= 0:
-            data[self.crc_byte] = e2e_crc(spec.frame_id, data, self.crc_byte)
-        return data
+            base |= counter << self.counter_shift
+            self.counter = (counter + 1) & self.counter_mask
+        if self.crc_byte < 0:
+            return bytearray(base.to_bytes(spec.length, "little"))
+        data = (base | (self.base_crc ^ self.crc_delta[counter]) << self.crc_shift).to_bytes(spec.length, "little")
+        note_verified(self.crc_key, data)
+        return bytearray(data)
 
 
 @dataclass
@@ -89,7 +109,8 @@ class RxEntry:
     """One subscribed message: E2E state, timeout monitor and the latest valid payload."""
 
     __slots__ = ("spec", "e2e", "timeout_s", "last_valid_s", "timed_out", "good_run", "last_problem", "payload",
-                 "_decoded_for", "_decoded", "counter_shift", "counter_mask", "monitored", "received", "e2e_errors")
+                 "_decoded_for", "_decoded", "counter_byte", "counter_shift", "counter_mask", "monitored", "received",
+                 "e2e_errors", "length")
 
     def __init__(self, spec: MessageSpec, monitored: bool, start_s: float) -> None:
         self.spec = spec
@@ -105,11 +126,12 @@ class RxEntry:
         self._decoded: dict[str, float] | None = None
         self.received = 0
         self.e2e_errors = 0  # frames of this message that failed the E2E check (bad CRC or repeated counter)
+        self.length = spec.length
+        # the alive counter as (byte, shift within it, mask): within one byte, as bus.dbc checks
+        self.counter_byte, self.counter_shift, self.counter_mask = -1, 0, 0
         if spec.counter_signal:
             start, length, _signed = spec.codec.layout[spec.counter_signal]
-            self.counter_shift, self.counter_mask = start, (1 << length) - 1
-        else:
-            self.counter_shift, self.counter_mask = 0, 0
+            self.counter_byte, self.counter_shift, self.counter_mask = start // 8, start % 8, (1 << length) - 1
 
     def signals(self) -> dict[str, float] | None:
         """Decoded latest valid payload (decoded once per new payload)."""
@@ -150,6 +172,9 @@ class Node:
         self.start_s = 0.0
         self.arm_on_first_frame = False
         self._fault_active: list[FaultSpec] = []
+        #: no monitored message can time out before this time (the earliest deadline at the last scan; deadlines
+        #: only move later as valid frames arrive, so ticks before it skip the scan); -inf forces a scan
+        self._timeouts_due_s = -math.inf
 
     # -- configuration -------------------------------------------------------------------------
     def subscribe(self, name: str, monitored: bool = True) -> RxEntry:
@@ -157,6 +182,7 @@ class Node:
         entry = RxEntry(spec, monitored, self.start_s)
         self.rx[spec.frame_id] = entry
         self._rx_by_name[name] = entry
+        self._timeouts_due_s = -math.inf
         return entry
 
     def slots(self) -> list[tuple[str, Callable[[float, int], None]]]:
@@ -194,7 +220,7 @@ class Node:
             tick = int(now_s / tick_s + 0.5)
             if inbox:
                 self.drain(now_s)
-            if check_timeouts:
+            if check_timeouts and now_s > self._timeouts_due_s:
                 self.check_timeouts(now_s)
             fn(now_s, tick)
             for entry in due[tick % cycle] if cycle else [e for e in entries if tick % e.period_ticks == 0]:
@@ -208,6 +234,7 @@ class Node:
     # -- reception -------------------------------------------------------------------------------
     def drain(self, now_s: float) -> None:
         inbox, rx, stats = self.inbox, self.rx, self.stats
+        frames_rx = 0
         while inbox:
             msg = inbox.popleft()
             entry = rx.get(msg.arbitration_id)
@@ -216,15 +243,16 @@ class Node:
             if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
                 stats["ignored_frames"] += 1
                 continue
-            data = msg.data
-            if len(data) != entry.spec.length:
+            data = bytes(msg.data)
+            if len(data) != entry.length:
                 stats["bad_dlc"] += 1
                 continue
-            stats["frames_rx"] += 1
+            frames_rx += 1
             entry.received += 1
-            if entry.e2e is not None:
-                counter = (int.from_bytes(data, "little") >> entry.counter_shift) & entry.counter_mask
-                status = entry.e2e.check(data, counter)
+            e2e = entry.e2e
+            if e2e is not None:
+                status = e2e.check(data, (data[entry.counter_byte] >> entry.counter_shift) & entry.counter_mask
+                                   if entry.counter_byte >= 0 else 0)
                 if status not in _USABLE:
                     if status == _SYNC:  # in sequence with a re-synchronisation candidate: not trusted yet
                         stats["sync_frames"] += 1
@@ -235,20 +263,35 @@ class Node:
                     entry.e2e_errors += 1
                     entry.good_run = 0
                     continue
-            entry.payload = bytes(data)
+            entry.payload = data
             entry.last_valid_s = now_s
             entry.good_run += 1
             if entry.timed_out and entry.good_run >= RECOVERY_FRAMES:
                 entry.timed_out = False
+                self._timeouts_due_s = -math.inf  # monitored again: its deadline joins the next scan
                 stats["recoveries"] += 1
                 self.events.append(MonitorEvent(now_s, entry.spec.name, entry.spec.sender, "recovered", 0))
                 self.on_monitor_event(self.events[-1])
+        stats["frames_rx"] += frames_rx
 
     def check_timeouts(self, now_s: float) -> None:
+        """Time out monitored messages with no valid frame for ``TIMEOUT_CYCLES`` cycle times.
+
+        The scan runs only from the earliest deadline it found last time (``now_s <= last_valid_s + timeout_s``
+        cannot time out: the test below allows 1e-9 s more), which skips about two ticks in three on WLTC.
+        """
+        if now_s <= self._timeouts_due_s:
+            return
+        due = math.inf
         for entry in self.rx.values():
-            if self.arm_on_first_frame and not entry.received:
+            if not entry.monitored or entry.timed_out:
                 continue
-            if entry.monitored and not entry.timed_out and now_s - entry.last_valid_s > entry.timeout_s + 1e-9:
+            if self.arm_on_first_frame and not entry.received:
+                due = -math.inf  # armed by its first frame, whenever that comes
+                continue
+            if now_s - entry.last_valid_s <= entry.timeout_s + 1e-9:
+                due = min(due, entry.last_valid_s + entry.timeout_s)
+            else:
                 entry.timed_out = True
                 entry.good_run = 0
                 if entry.e2e is not None:
@@ -258,6 +301,7 @@ class Node:
                 self.events.append(MonitorEvent(now_s, entry.spec.name, entry.spec.sender, "timeout", ftb))
                 self.on_monitor_event(self.events[-1])
                 entry.last_problem = FTB_MISSING
+        self._timeouts_due_s = due
 
     def on_monitor_event(self, event: MonitorEvent) -> None:
         """Hook for nodes that react to a timeout or recovery (the EMS's safe state)."""
@@ -278,8 +322,10 @@ class Node:
             self._transmit_with_faults(entry, now_s)
             return
         self.stats["frames_tx"] += 1
-        self.send(can.Message(timestamp=now_s, arbitration_id=entry.spec.frame_id, is_extended_id=False,
-                              data=entry.next_payload(), is_rx=False))
+        # can.Message's positional order: timestamp, arbitration_id, is_extended_id, is_remote_frame,
+        # is_error_frame, channel, dlc, data, is_fd, is_rx (half the cost of keywords: 0.3 us of 0.7 a frame)
+        self.send(can.Message(now_s, entry.spec.frame_id, False, False, False, None, None, entry.next_payload(),
+                              False, False))
 
     def _transmit_with_faults(self, entry: TxEntry, now_s: float) -> None:
         kinds = {f.kind for f in self.active_faults(now_s)}

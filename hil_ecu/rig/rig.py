@@ -33,6 +33,7 @@ import can
 
 from hil_ecu.bus.clock import SimulatedClock, WallClock
 from hil_ecu.bus.dbc import RigDbc
+from hil_ecu.bus.pycan import frame_sender
 from hil_ecu.bus.scheduler import LockstepScheduler, Task
 from hil_ecu.bus.tracelog import write_batch
 from hil_ecu.diag.addresses import is_diagnostic_id
@@ -96,7 +97,7 @@ class Rig:
                 self._subscribers.setdefault(frame_id, []).append(node.inbox)
         self._own = {spec.frame_id: [n.inbox for n in self.nodes if spec.frame_id in n.rx]
                      for n in self.nodes for spec in (e.spec for e in n.tx.values())}
-        self._bus_send = bus.send
+        self._bus_send = frame_sender(bus)
         for node in self.nodes:
             node.send = self.send
         poll_ticks = 1 if self._wall else max(1, int(round(SIMULATED_POLL_EVERY_S / clock.tick_s)))

@@ -124,3 +124,32 @@ def test_crc_check_values_from_the_readme() -> None:
     assert crc8_j1850(bytes([0x50, 0x01, 0x03, 0x12, 0x34, 0x56, 0x78, 0x9A, 0xBC])) == 0x73
     # the low byte alone (the README's earlier wording) would give 0x18: the high byte is part of the data ID
     assert crc8_j1850(bytes([0x50, 0x03, 0x12, 0x34, 0x56, 0x78, 0x9A, 0xBC])) == 0x18
+
+
+def test_transmitted_frames_carry_the_crc_of_their_bytes() -> None:
+    """Each protected DBC message, random values, every counter: the sender's CRC (computed once per change of
+    the values, the counter's share added) is the CRC of the frame's own bytes, and the receiver's memo of
+    verified payloads never accepts a frame whose CRC byte is wrong."""
+    import random
+
+    from hil_ecu.bus.dbc import load_dbc
+    from hil_ecu.nodes.base import TxEntry
+
+    rng = random.Random(7)
+    dbc = load_dbc()
+    protected = [spec for spec in dbc.messages.values() if spec.protected]
+    assert len(protected) >= 10
+    for spec in protected:
+        entry = TxEntry(spec, 1)
+        rx = E2EReceiver(spec.frame_id, spec.crc_byte)
+        statuses = []
+        for _ in range(3):
+            entry.set({name: rng.uniform(-50.0, 500.0) for name in spec.codec.signal_names})
+            for _ in range(2 * (entry.counter_mask + 1)):
+                data = bytes(entry.next_payload())
+                assert data[spec.crc_byte] == e2e_crc(spec.frame_id, data, spec.crc_byte), spec.name
+                statuses.append(rx.check(data, (entry.counter - 1) & entry.counter_mask))
+                forged = bytearray(data)
+                forged[spec.crc_byte] ^= 0x5A
+                assert rx.check(forged, 0) == S.WRONG_CRC
+        assert statuses == [S.INITIAL] + [S.OK] * (len(statuses) - 1), spec.name
