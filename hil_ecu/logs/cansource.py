@@ -37,15 +37,13 @@ _PROBE_BYTES = 64 * 1024
 
 def load_log_dbc(path: Path | None) -> tuple[Any, str]:
     """The DBC to decode logs with (default: the shipped one, found from any folder) and its file name."""
-    import cantools
-
-    from hil_ecu.bus.dbc import default_dbc_path
+    from hil_ecu.bus.dbc import default_dbc_path, load_database
 
     path = Path(path) if path is not None else default_dbc_path()
     if not path.is_file():
         raise DbcError(f"DBC {path} not found; pass --dbc FILE")
     try:
-        db = cantools.database.load_file(str(path), strict=False)
+        db = load_database(path, strict=False)
     except Exception as exc:  # cantools raises parser-specific types
         raise DbcError(f"{path.name}: cannot load DBC: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") \
             from None

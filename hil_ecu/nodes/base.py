@@ -109,7 +109,7 @@ class RxEntry:
     """One subscribed message: E2E state, timeout monitor and the latest valid payload."""
 
     __slots__ = ("spec", "e2e", "timeout_s", "last_valid_s", "timed_out", "good_run", "last_problem", "payload",
-                 "_decoded_for", "_decoded", "counter_byte", "counter_shift", "counter_mask", "monitored", "received",
+                 "_decoded_for", "_decoded", "_consumed", "counter_byte", "counter_shift", "counter_mask", "monitored", "received",
                  "e2e_errors", "length")
 
     def __init__(self, spec: MessageSpec, monitored: bool, start_s: float) -> None:
@@ -124,6 +124,7 @@ class RxEntry:
         self.payload: bytes | None = None
         self._decoded_for: bytes | None = None
         self._decoded: dict[str, float] | None = None
+        self._consumed: bytes | None = None  # the payload ``fresh`` last handed out
         self.received = 0
         self.e2e_errors = 0  # frames of this message that failed the E2E check (bad CRC or repeated counter)
         self.length = spec.length
@@ -142,6 +143,16 @@ class RxEntry:
             self._decoded = self.spec.codec.decode(payload)
             self._decoded_for = payload
         return self._decoded
+
+    def fresh(self) -> dict[str, float] | None:
+        """The latest valid frame's signals if it arrived since the last call, else ``None``: for a node that acts
+        once per frame (debouncing counts frames, not ticks). Every frame is a new payload object, so a frame
+        repeating its predecessor's bytes still counts."""
+        payload = self.payload
+        if payload is None or payload is self._consumed:
+            return None
+        self._consumed = payload
+        return self.signals()
 
 
 class Node:

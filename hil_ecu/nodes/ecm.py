@@ -69,7 +69,6 @@ class EcmNode(Node):
         self._dtc_numbers: list[int] = []
         self._dtc_debounce = CounterDebouncer(BUS_DTC_DEBOUNCE)
         self._dtc_candidate = 0
-        self._dtc_payload: bytes | None = None  # the EMS_Status frame last looked at
         self.dtc_provider: Callable[[], Sequence[Any]] | None = None
         self.clear_hook: Callable[[], None] | None = None
         self.lv_net = LvNet()
@@ -122,13 +121,9 @@ class EcmNode(Node):
     def _learn_dtc(self) -> None:
         """Store the EMS's active DTC from EMS_Status (unprotected) once the same DTC came in 3 new frames in a row
         (``BUS_DTC_DEBOUNCE``, DEM counter-based): a single corrupted or foreign frame is not a fault."""
-        entry = self._rx_by_name["EMS_Status"]
-        payload = entry.payload
-        if payload is None or payload is self._dtc_payload:
+        active = self._rx_by_name["EMS_Status"].fresh()
+        if active is None:
             return
-        self._dtc_payload = payload
-        active = entry.signals()
-        assert active is not None
         number = int(active["EmsActiveDtc"])
         if number != self._dtc_candidate:
             self._dtc_candidate = number

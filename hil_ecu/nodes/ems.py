@@ -103,7 +103,6 @@ class EmsNode(Node):
         self.last_inputs = EmsInputs(0.0, 0.0, 0.0, ctx.config.battery.soc_initial)
         self.genset_setpoint_kw = 0.0
         self._derate_debounce = CounterDebouncer(DERATE_DEBOUNCE)
-        self._derate_payload: bytes | None = None  # the EG_Limits frame last debounced
         self.xcp: Any = None  # hil_ecu.xcp.host.XcpHost when the rig hosts an XCP slave
         self.tx["EMS_GensetCommand"].set({"IceStateRequest": int(IceMode.OFF), "GensetPowerSetpoint": 0.0})
 
@@ -134,13 +133,9 @@ class EmsNode(Node):
 
     def _check_derate(self, now_s: float) -> None:
         """P1A00-92 from EG_Limits' EgDerate, debounced per new frame (``hil_ecu.nodes.debounce``, DEM counter-based)."""
-        entry = self._rx_by_name["EG_Limits"]
-        payload = entry.payload
-        if payload is None or payload is self._derate_payload:
+        lim = self._rx_by_name["EG_Limits"].fresh()
+        if lim is None:
             return
-        self._derate_payload = payload
-        lim = entry.signals()
-        assert lim is not None
         derated = self._derate_debounce.report(PREFAILED if lim["EgDerate"] < DERATE_THRESHOLD_PCT else PREPASSED)
         if derated and "EG:derate" not in self._open:
             self._record("EG:derate", DERATE_DTC[0], FTB_PERFORMANCE, DERATE_DTC[1], "EG_Limits", now_s)

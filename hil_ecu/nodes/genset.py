@@ -30,7 +30,6 @@ class GensetNode(Node):
         self.fuel_l = 0.0
         self.ice_on_s = 0.0
         self.mode, self.p_set_kw = IceMode.OFF, 0.0
-        self._cmd_seen: dict[str, float] | None = None
         self._publish(GensetPower(IceMode.OFF, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
 
     def slots(self) -> list[tuple[str, Callable[[float, int], None]]]:
@@ -54,14 +53,11 @@ class GensetNode(Node):
     def step_genset(self, now_s: float, tick: int) -> None:
         derate = next((f.value for f in self.active_faults(now_s) if f.kind == "derate"), None) if self.faults else None
         self.genset.state.derate = 1.0 if derate is None else float(derate)
-        if self.rx_ok("EMS_GensetCommand"):
-            cmd = self.signals("EMS_GensetCommand")
-            assert cmd is not None
-            if cmd is not self._cmd_seen:  # a new frame (decoded once per payload): read it once
-                self._cmd_seen = cmd
-                state = int(cmd["IceStateRequest"])
-                self.mode = IceMode(state) if state in (0, 1, 2) else IceMode.OFF
-                self.p_set_kw = cmd["GensetPowerSetpoint"]
+        cmd = self._rx_by_name["EMS_GensetCommand"].fresh() if self.rx_ok("EMS_GensetCommand") else None
+        if cmd is not None:  # a new command frame (without one the genset keeps its last command)
+            state = int(cmd["IceStateRequest"])
+            self.mode = IceMode(state) if state in (0, 1, 2) else IceMode.OFF
+            self.p_set_kw = cmd["GensetPowerSetpoint"]
         if not self.is_plant_tick(tick) or not self.ctx.tail(tick // self.plant_ticks):
             if derate is not None or self.genset.state.derate != 1.0:
                 self.tx["EG_Limits"].set({"EgPowerLimit": self.genset.max_power_kw(),
