@@ -180,7 +180,7 @@ def load_database(path: Path, strict: bool) -> Any:
     cache = dbc_cache_dir()
     if cache is not None:
         try:
-            return cantools.database.load_file(str(path), strict=strict, cache_dir=cache)
+            return cantools.database.load_file(str(Path(path).resolve()), strict=strict, cache_dir=cache)
         except Exception:  # noqa: BLE001 - the cache's own failure, or the parser's, raised again below
             pass
     return cantools.database.load_file(str(path), strict=strict)
