@@ -86,6 +86,9 @@ def socketcan(channel: str, ids: Iterable[int]) -> can.BusABC:
     return can.Bus(interface="socketcan", channel=channel, can_filters=filters)
 
 
+REPLAY_SETTLE_S = 30.0
+
+
 @contextlib.contextmanager
 def bus_window(channel: str, ids: Iterable[int]) -> Iterator[list[can.Message]]:
     """Frames of `ids` seen while the block runs (and a short tail), collected off the socket continuously."""
@@ -265,9 +268,16 @@ def test_canplayer_replay_drives_the_ecm_only_node(rig: Rig, tools: Tools, db: c
     player = subprocess.run([find_tool("canplayer"), "-I", str(replay), f"{REPLAY_CHANNEL}={CHANNEL}"],
                             capture_output=True, text=True, timeout=120)
     assert player.returncode == 0, player.stderr
-    with bus_window(REPLAY_CHANNEL, [ECM_ENGINE]) as after:
-        answer = ask(REPLAY_CHANNEL, ECM, bytes([0x01, 0x0C, 0x0D]))
-    assert set(signal_values(db, after, ECM_ENGINE, "EngineSpeed")) == {eg_rpm}
+    # the lone ECM may still work through the replay's last frames when canplayer returns (a slow guest's loop
+    # runs late): watch until its ECM_Engine frames all carry the last replayed speed, within REPLAY_SETTLE_S
+    settle_by = time.monotonic() + REPLAY_SETTLE_S
+    while True:
+        with bus_window(REPLAY_CHANNEL, [ECM_ENGINE]) as after:
+            answer = ask(REPLAY_CHANNEL, ECM, bytes([0x01, 0x0C, 0x0D]))
+        speeds = set(signal_values(db, after, ECM_ENGINE, "EngineSpeed"))
+        if speeds == {eg_rpm} or time.monotonic() > settle_by:
+            break
+    assert speeds == {eg_rpm}
     assert answer[:2] == bytes([0x41, 0x0C]) and answer[4:5] == bytes([0x0D]) and len(answer) == 6, hexline(answer)
     assert int.from_bytes(answer[2:4], "big") / 4 == pytest.approx(eg_rpm, abs=0.25)
     assert abs(answer[5] - speed) <= 1, (answer[5], speed)
