@@ -225,6 +225,8 @@ def _in_file_order(parts: list[tuple[FrameBatch, np.ndarray]]) -> FrameBatch:
     parts = [(b, i) for b, i in parts if i.size]
     if not parts:
         return FrameBatch.empty()
+    if len(parts) == 1:  # one group's rows: picked in file order, no copy needed
+        return parts[0][0]
     batch = FrameBatch.concat(p for p, _ in parts)
     line_idx = np.concatenate([i for _, i in parts])
     if len(parts) == 1 or bool(np.all(line_idx[1:] > line_idx[:-1])):
