@@ -50,3 +50,12 @@ def test_an_mf4_log_still_works_from_the_command_line(tmp_path) -> None:
     import can
 
     assert sum(1 for _ in can.LogReader(str(log))) > 500
+
+
+def test_help_imports_neither_typing_nor_dataclasses() -> None:
+    """The two cost ``--help`` about 0.8 s of its 2.2 s in the qemu guest (``benchmarks/bench_cli.py --guest``):
+    annotations name typing's types only for the type checker, the dataclasses load with the command that runs."""
+    code = ("import sys\nbefore = set(sys.modules)\nfrom hil_ecu.cli import main\ntry:\n    main(['--help'])\n"
+            "except SystemExit:\n    pass\nprint(sorted({'typing', 'dataclasses'} & (set(sys.modules) - before)), file=sys.stderr)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.stderr.strip().splitlines()[-1] == "[]", proc.stderr[-2000:]

@@ -15,11 +15,13 @@ commands without a bus start without it.
 from __future__ import annotations
 
 import argparse
-from typing import TYPE_CHECKING, Any
 
 from hil_ecu.errors import BusConfigError
 
+TYPE_CHECKING = False  # typing is only for the type checker: ``hil-ecu --help`` starts without it
 if TYPE_CHECKING:
+    from typing import Any
+
     import can
 
 DEFAULT_INTERFACE = "virtual"

@@ -16,7 +16,10 @@ tests) imports python-can exactly as python-can does.
 from __future__ import annotations
 
 import sys
-from typing import Any
+
+TYPE_CHECKING = False  # typing is only for the type checker: ``hil-ecu --help`` starts without it
+if TYPE_CHECKING:
+    from typing import Any
 
 _MF4_MODULE = "can.io.mf4"
 

@@ -6,7 +6,10 @@ import argparse
 import math
 import sys
 from collections.abc import Callable
-from typing import Any
+
+TYPE_CHECKING = False  # typing is only for the type checker: ``hil-ecu --help`` starts without it
+if TYPE_CHECKING:
+    from typing import Any
 
 
 def finite_float(text: str) -> float:

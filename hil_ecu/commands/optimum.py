@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 
 from hil_ecu.commands._common import fraction, positive_float, print_json
-from hil_ecu.plant.params import SERIES_HYBRID
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -62,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
     from hil_ecu.errors import ConfigError
     from hil_ecu.outputs import atomic_output, check_output_path
     from hil_ecu.plant.config import load_config
+    from hil_ecu.plant.params import SERIES_HYBRID
     from hil_ecu.sim.dp import DpGrid
 
     if args.vehicle == "conventional":

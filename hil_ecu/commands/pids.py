@@ -14,10 +14,13 @@ import argparse
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 from hil_ecu.bus.factory import add_bus_arguments
 from hil_ecu.commands._common import non_negative_float, positive_float, whole_number
+
+TYPE_CHECKING = False  # typing is only for the type checker: ``hil-ecu --help`` starts without it
+if TYPE_CHECKING:
+    from typing import Any
 
 EXAMPLES = """examples:
   hil-ecu pids --list

@@ -17,9 +17,12 @@ import glob
 import math
 import time
 from pathlib import Path
-from typing import Any
 
 from hil_ecu.commands._common import positive_float, positive_int, print_json
+
+TYPE_CHECKING = False  # typing is only for the type checker: ``hil-ecu --help`` starts without it
+if TYPE_CHECKING:
+    from typing import Any
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
