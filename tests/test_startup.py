@@ -52,10 +52,13 @@ def test_an_mf4_log_still_works_from_the_command_line(tmp_path) -> None:
     assert sum(1 for _ in can.LogReader(str(log))) > 500
 
 
-def test_help_imports_neither_typing_nor_dataclasses() -> None:
-    """The two cost ``--help`` about 0.8 s of its 2.2 s in the qemu guest (``benchmarks/bench_cli.py --guest``):
-    annotations name typing's types only for the type checker, the dataclasses load with the command that runs."""
+def test_help_imports_neither_typing_dataclasses_nor_pathlib() -> None:
+    """In the qemu guest (``benchmarks/bench_cli.py --guest``) typing and dataclasses cost ``--help`` about 0.8 s of
+    its 2.2 s, pathlib (with urllib.parse and ipaddress) 0.37 s: annotations name typing's types only for the type
+    checker, the dataclasses and paths load with the command that runs. (Modules the interpreter's start-up already
+    brought, as setuptools' editable finder does pathlib, are not counted.)"""
     code = ("import sys\nbefore = set(sys.modules)\nfrom hil_ecu.cli import main\ntry:\n    main(['--help'])\n"
-            "except SystemExit:\n    pass\nprint(sorted({'typing', 'dataclasses'} & (set(sys.modules) - before)), file=sys.stderr)")
+            "except SystemExit:\n    pass\n"
+            "print(sorted({'typing', 'dataclasses', 'pathlib'} & (set(sys.modules) - before)), file=sys.stderr)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.stderr.strip().splitlines()[-1] == "[]", proc.stderr[-2000:]

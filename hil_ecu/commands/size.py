@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from hil_ecu.commands._common import fraction, positive_float, print_json
 
@@ -47,6 +46,8 @@ def default_grid(sized) -> str:
 
 def optimise(args: argparse.Namespace, sized, paths: list[str]) -> dict:
     """The sweep over the profiles around the sized design, its front and the cheapest feasible design on it."""
+    from pathlib import Path
+
     from hil_ecu.analysis.sweep import TraceSpec, cheapest, collect, design_config, pareto_front, parse_grid, plan
     from hil_ecu.analysis.sweep.evaluate import evaluate
     from hil_ecu.cluster import map_tasks

@@ -13,15 +13,14 @@ the table (``sweep-pareto.csv`` for ``sweep.parquet``) and printed. Both files a
 from __future__ import annotations
 
 import argparse
-import glob
 import math
 import time
-from pathlib import Path
 
 from hil_ecu.commands._common import positive_float, positive_int, print_json
 
 TYPE_CHECKING = False  # typing is only for the type checker: ``hil-ecu --help`` starts without it
 if TYPE_CHECKING:
+    from pathlib import Path
     from typing import Any
 
 
@@ -75,11 +74,16 @@ def default_chunk(designs: int, scheduler: str | None, workers: int | None) -> i
 
 
 def pareto_path(out: str | Path) -> Path:
+    from pathlib import Path
+
     out = Path(out)
     return out.with_name(f"{out.stem}-pareto.csv")
 
 
 def _traces(args: argparse.Namespace) -> list:
+    import glob
+    from pathlib import Path
+
     from hil_ecu.analysis.sweep import TraceSpec
     from hil_ecu.cycles import load_cycle
     from hil_ecu.errors import ConfigError
@@ -138,6 +142,8 @@ def summary(df, front, grid, wall_s: float, out: Path, pareto: Path) -> dict[str
 
 
 def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from hil_ecu.analysis.sweep import collect, design_config, load_costs, pareto_front, parse_grid, plan
     from hil_ecu.analysis.sweep.evaluate import evaluate
     from hil_ecu.cluster import check_scheduler, map_tasks
