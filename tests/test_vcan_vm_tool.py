@@ -52,3 +52,23 @@ def test_guest_has_vcan0_and_returns_the_command_exit_code(tmp_path: Path) -> No
     assert f"cwd={tmp_path} probe=passed-through" in proc.stdout
     assert "Linux version" not in proc.stdout, "kernel boot messages leaked into the output"
     assert not (tmp_path / "written-in-guest").exists(), "guest writes must stay in its overlay"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(platform.system() != "Linux" or platform.machine() != "x86_64",
+                    reason="the qemu guest is built from Debian's amd64 kernel")
+def test_guest_imports_the_project_from_host_compiled_bytecode(tmp_path: Path) -> None:
+    """The tool compiles the project's packages on the host and lays the bytecode over the guest's root, so a guest
+    command compiles none of them itself, whether or not the host tree has a __pycache__ (python -v names each pyc
+    it writes "created")."""
+    repo = TOOL.parents[1]
+    proc = run_tool("--timeout", "600", "--", "python", "-v", "-c", "import hil_ecu.cli, hil_ecu.errors",
+                    timeout=900, cwd=repo)
+    if proc.returncode == EXIT_UNAVAILABLE:
+        pytest.skip(proc.stderr.strip().splitlines()[-1])
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr
+    loaded = [line for line in proc.stdout.splitlines() if line.startswith("# code object from")
+              and f"{repo}/hil_ecu/" in line]
+    assert len(loaded) >= 3 and all(".pyc" in line for line in loaded), loaded
+    created = [line for line in proc.stdout.splitlines() if line.startswith("# created") and "/hil_ecu/" in line]
+    assert not created, created
