@@ -156,7 +156,7 @@ class E2EStatus:
 _OK, _OK_SOME_LOST, _WRONG_CRC, _REPEATED, _INITIAL, _WRONG_SEQUENCE, _SYNC, _NO_DATA = range(8)
 
 
-@dataclass
+@dataclass(slots=True)
 class E2EReceiver:
     """Receiver-side check of one protected message (module docstring: the states and their transitions)."""
 
@@ -167,6 +167,7 @@ class E2EReceiver:
     candidate: int | None = None  # counter of the sequence being re-synchronised to
     sync_run: int = 0  # frames of the candidate's sequence seen in a row
     counts: list[int] = field(default_factory=lambda: [0] * len(E2EStatus.NAMES))
+    key: int = field(init=False, default=0)  # memo_key of frame_id and crc_byte
 
     def __post_init__(self) -> None:
         self.key = memo_key(self.frame_id, self.crc_byte)

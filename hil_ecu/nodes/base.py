@@ -35,7 +35,7 @@ RECOVERY_FRAMES = 2  # consecutive valid fresh frames that end a timeout
 MAX_PHASES = 10_000  # a slot's transmission plan repeats after the LCM of its periods (ticks), when that is small
 
 
-@dataclass
+@dataclass(slots=True)
 class TxEntry:
     """One periodic message: its physical values, alive counter and the last encoding of the values."""
 
@@ -46,6 +46,14 @@ class TxEntry:
     last_payload: bytes | None = None
     frozen_payload: bytes | None = None
     base: int | None = None  # values encoded with counter 0; re-encoded only after ``set``
+    # the layout, from the spec (``__post_init__``)
+    counter_shift: int = field(init=False, default=0)
+    counter_mask: int = field(init=False, default=0)
+    crc_byte: int = field(init=False, default=-1)  # -1: not protected
+    crc_key: int = field(init=False, default=0)
+    crc_shift: int = field(init=False, default=0)
+    base_crc: int = field(init=False, default=0)  # the CRC of ``base``
+    crc_delta: list[int] = field(init=False, default_factory=list)  # each counter's share of the CRC
 
     def __post_init__(self) -> None:
         spec = self.spec
