@@ -167,7 +167,11 @@ def main(argv: list[str] | None = None) -> int:
             samples[name].append(_timed(cmd))
     base = statistics.median(samples["python -c pass"])
     can_s = statistics.median(samples["python -c 'import can'"])
-    print(f"start-up, {args.repeat} runs each, interleaved (wall seconds; this machine, {time.strftime('%Y-%m-%d')})")
+    print(f"start-up, {args.repeat} runs each, interleaved (wall seconds; this machine, {time.strftime('%Y-%m-%d')}, "
+          f"load average {_loadavg()})")
+    if sys.flags.dont_write_bytecode:
+        print("  PYTHONDONTWRITEBYTECODE is set: every start compiles the project's modules, as a checkout without "
+              "__pycache__ does")
     for name, values in samples.items():
         med = statistics.median(values)
         print(f"  {name:<36} median {med:.3f} s  best {min(values):.3f}  worst {max(values):.3f}  "

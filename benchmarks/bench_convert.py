@@ -316,7 +316,10 @@ def main() -> None:
         mix = generate_mixed(work, a.mixed_seconds)
         print(f"mixed: {mix['frames']:,} frames ({mix['ids']} IDs, 11/29-bit, DLC 0-8, CAN FD to 64 bytes, "
               f"{a.mixed_seconds} s), candump {mix['log_mb']:.0f} MB, in {time.perf_counter() - t:.1f} s")
-        print(f"machine: {cores()} usable cores ({os.cpu_count()} online)")
+        print(f"machine: {cores()} usable cores ({os.cpu_count()} online), load average "
+              f"{' '.join(f'{v:.2f}' for v in os.getloadavg())}"
+              + ("; PYTHONDONTWRITEBYTECODE set: each run compiles the modules it imports late, as a checkout "
+                 "without __pycache__ does" if sys.flags.dont_write_bytecode else ""))
         import cantools
 
         from hil_ecu.logs.mapping import resolve_can
