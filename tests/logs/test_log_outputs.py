@@ -67,6 +67,14 @@ def big_log(tmp_path_factory) -> Path:
     return path
 
 
+def _signals_as_from_a_terminal() -> None:
+    """SIGINT and SIGTERM at their defaults in the converter, as in a shell's foreground command. A command started
+    in the background of a script (``pytest ... &``) inherits SIGINT ignored, and Python then never raises
+    KeyboardInterrupt: the converter would rightly ignore the test's Ctrl-C."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _opened(pid: int, path: Path) -> bool:
     try:
         return any(os.readlink(f"/proc/{pid}/fd/{fd}") == str(path) for fd in os.listdir(f"/proc/{pid}/fd"))
@@ -81,11 +89,13 @@ def test_a_signal_during_convert_leaves_the_previous_profile(tmp_path, big_log, 
     the previous profile stays as it was, nothing else is left behind, and the exit status says why."""
     out = tmp_path / "existing.csv"
     before = b"time_s,speed_kmh,power_kw\n0,1,2\n1,1,2\n"
+    late: list[str] = []
     for _attempt in range(3):  # a heavily loaded machine may deliver the signal only after the conversion ended
         out.write_bytes(before)
         proc = subprocess.Popen([sys.executable, "-m", "hil_ecu", "log", "convert", str(big_log), "--rate-hz", "100",
                                  "--allow-missing", "--out", str(out)],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                                preexec_fn=_signals_as_from_a_terminal)
 
         def reached(proc: subprocess.Popen = proc) -> bool:
             if phase == "reading":
@@ -100,14 +110,15 @@ def test_a_signal_during_convert_leaves_the_previous_profile(tmp_path, big_log, 
         _, err = proc.communicate(timeout=60)
         assert [p.name for p in tmp_path.iterdir()] == ["existing.csv"]  # no temporary file left, ever
         if proc.returncode == 0:  # too late: then the new profile is complete
-            assert len(pd.read_csv(out)) == 180_000
+            assert len(pd.read_csv(out)) == 180_000, err
+            late.append(err.strip()[-300:])
             continue
         assert proc.returncode == (143 if sig == signal.SIGTERM else 130), err
         assert "interrupted" in err and "Traceback" not in err
         assert out.read_bytes() == before
         break
     else:
-        pytest.fail("the signal never arrived during the conversion")
+        pytest.fail(f"the signal never arrived during the conversion (its output each time: {late})")
 
 
 # -- log record: a stream ----------------------------------------------------------------------------------
