@@ -269,13 +269,16 @@ def test_canplayer_replay_drives_the_ecm_only_node(rig: Rig, tools: Tools, db: c
                             capture_output=True, text=True, timeout=120)
     assert player.returncode == 0, player.stderr
     # the lone ECM may still work through the replay's last frames when canplayer returns (a slow guest's loop
-    # runs late): watch until its ECM_Engine frames all carry the last replayed speed, within REPLAY_SETTLE_S
+    # runs late): watch until its ECM_Engine frames all carry the last replayed engine speed and its OBD answer the
+    # last vehicle speed (the engine's may have been steady for seconds while the car still accelerated), within
+    # REPLAY_SETTLE_S
     settle_by = time.monotonic() + REPLAY_SETTLE_S
     while True:
         with bus_window(REPLAY_CHANNEL, [ECM_ENGINE]) as after:
             answer = ask(REPLAY_CHANNEL, ECM, bytes([0x01, 0x0C, 0x0D]))
         speeds = set(signal_values(db, after, ECM_ENGINE, "EngineSpeed"))
-        if speeds == {eg_rpm} or time.monotonic() > settle_by:
+        settled = speeds == {eg_rpm} and len(answer) == 6 and abs(answer[5] - speed) <= 1
+        if settled or time.monotonic() > settle_by:
             break
     assert speeds == {eg_rpm}
     assert answer[:2] == bytes([0x41, 0x0C]) and answer[4:5] == bytes([0x0D]) and len(answer) == 6, hexline(answer)
