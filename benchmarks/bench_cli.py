@@ -76,8 +76,8 @@ def _loadavg() -> str:
     return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
-def _guest(repeat: int, with_can: bool, env: list[str]) -> tuple[int, float | None]:
-    """The guest part: (exit status, median of ``--help``, or None where it was skipped or failed)."""
+def _guest(repeat: int, with_can: bool, env: list[str]) -> int:
+    """The guest part; its exit status (0 where it was skipped because the guest is unavailable)."""
     cases = {**GUEST_CASES, **(GUEST_CAN if with_can else {})}
     names = list(cases)
     code = GUEST_DRIVER.format(cases=list(cases.values()), repeat=repeat)
@@ -91,12 +91,12 @@ def _guest(repeat: int, with_can: bool, env: list[str]) -> tuple[int, float | No
                               capture_output=True, text=True, stdin=subprocess.DEVNULL, check=False)
     except OSError as err:
         print(f"  guest part skipped: cannot run tools/vcan-vm: {err}")
-        return 0, None
+        return 0
     total = time.perf_counter() - t0
     reason = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
     if proc.returncode == VM_UNAVAILABLE:
         print(f"  guest part skipped: qemu or the guest kernel is unavailable ({reason})")
-        return 0, None
+        return 0
     first: dict[str, tuple[float, int]] = {}
     samples: dict[str, list[float]] = {name: [] for name in names}
     failed: set[str] = set()
@@ -117,7 +117,7 @@ def _guest(repeat: int, with_can: bool, env: list[str]) -> tuple[int, float | No
         print(f"  guest part failed: tools/vcan-vm exit {proc.returncode}; {', '.join(sorted(failed)) or reason}")
         for line in proc.stdout.strip().splitlines()[-10:]:
             print(f"  | {line}")
-        return 1, None
+        return 1
     base = statistics.median(samples["python -c pass"])
     first_base = first["python -c pass"][0]
     for name in names:
@@ -132,7 +132,7 @@ def _guest(repeat: int, with_can: bool, env: list[str]) -> tuple[int, float | No
     print(f"guest_help_first_s={first['hil-ecu --help'][0]:.2f}")
     print(f"guest_help_best_s={min(samples['hil-ecu --help']):.2f}")
     print(f"guest_help_s={help_s:.2f}")
-    return 0, help_s
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     status = 0
     if args.guest or args.guest_only:
-        status, _help_s = _guest(args.guest_repeat, args.guest_can, args.guest_env)
+        status = _guest(args.guest_repeat, args.guest_can, args.guest_env)
         if args.guest_only:
             return status
     py = sys.executable

@@ -167,7 +167,7 @@ class E2EReceiver:
     candidate: int | None = None  # counter of the sequence being re-synchronised to
     sync_run: int = 0  # frames of the candidate's sequence seen in a row
     counts: list[int] = field(default_factory=lambda: [0] * len(E2EStatus.NAMES))
-    key: int = field(init=False, default=0)  # memo_key of frame_id and crc_byte
+    key: int = field(init=False)  # memo_key of frame_id and crc_byte
 
     def __post_init__(self) -> None:
         self.key = memo_key(self.frame_id, self.crc_byte)

@@ -47,13 +47,13 @@ class TxEntry:
     frozen_payload: bytes | None = None
     base: int | None = None  # values encoded with counter 0; re-encoded only after ``set``
     # the layout, from the spec (``__post_init__``)
-    counter_shift: int = field(init=False, default=0)
-    counter_mask: int = field(init=False, default=0)
-    crc_byte: int = field(init=False, default=-1)  # -1: not protected
-    crc_key: int = field(init=False, default=0)
-    crc_shift: int = field(init=False, default=0)
-    base_crc: int = field(init=False, default=0)  # the CRC of ``base``
-    crc_delta: list[int] = field(init=False, default_factory=list)  # each counter's share of the CRC
+    counter_shift: int = field(init=False)
+    counter_mask: int = field(init=False)
+    crc_byte: int = field(init=False)  # -1: not protected
+    crc_key: int = field(init=False)
+    crc_shift: int = field(init=False)
+    base_crc: int = field(init=False)  # the CRC of ``base``
+    crc_delta: list[int] = field(init=False)  # each counter's share of the CRC
 
     def __post_init__(self) -> None:
         spec = self.spec
